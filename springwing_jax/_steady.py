@@ -1,0 +1,196 @@
+"""Exact periodic steady state by shooting on the half-period map.
+
+The forcing of both models is odd-harmonic and the equation is odd in the state, so the periodic
+orbit is half-wave symmetric, `y(tau + pi) = -y(tau)`; and the damping is monotone, so this orbit
+is the unique attractor. The solver therefore shoots over HALF a period:
+
+- The Poincare section is a velocity reversal of the wing: unknowns are the drive phase `tau0`
+  at which `p' = 0` and the angle `p0` there, so the state at the start is `(p0, 0)`.
+  Integrating from one reversal to the next (`tau0 -> tau0 + pi`) keeps the only non-smooth points
+  of the drag `|p'| p'` on step boundaries, so the Runge-Kutta method keeps its full order.
+- Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by Newton (`optimistix.Newton`,
+  forward-mode Jacobian through the scan), started from the harmonic-balance (describing
+  function) estimate. It converges quadratically in 3-5 iterations.
+- Non-dimensional points fix the wing amplitude at 1 instead of the drive (spec section 2): the
+  drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
+  first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
+
+Gradients of anything computed from the result flow through `optimistix`'s implicit adjoint,
+i.e. the implicit function theorem at the periodic orbit.
+"""
+
+import diffrax as dfx
+import equinox as eqx
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._canonical import (
+    ANGLE,
+    FOURIER_COS,
+    FOURIER_SIN,
+    SHOOTING_SIZE,
+    STATE_SIZE,
+    VELOCITY,
+    CanonicalOscillator,
+)
+from ._integrate import integrate, tableau_from_diffrax
+
+# Dormand-Prince 8(5,3), the tableau of `diffrax.Dopri8`, run at fixed steps: its 8th order makes
+# 16-32 steps per half period enough for 1e-8 accuracy (see tests/test_convergence.py).
+TABLEAU = tableau_from_diffrax(dfx.Dopri8)
+
+# Status codes of a steady-state solve (`SteadyState.status`).
+SUCCESS = 0
+NOT_CONVERGED = 1
+NON_FINITE = 2
+STATUS_MESSAGES = {
+    SUCCESS: "converged",
+    NOT_CONVERGED: "Newton did not converge to the periodicity tolerance",
+    NON_FINITE: "non-finite values in the solve",
+}
+
+
+class SolverConfig(eqx.Module):
+    """Numerical settings of the steady-state solve.
+
+    **Fields:**
+
+    - `steps`: Dormand-Prince 8 steps per half period (static). The default 16 gives relative
+      errors of about 1e-8 in efficiency and 1e-10 in phase over `N` in [0.3, 30], `K_hat` in
+      [0.2, 5], `gamma` in [0, 0.5]; `tests/test_convergence.py` shows the order study.
+    - `rtol`, `atol`: Newton tolerances on the shooting unknowns.
+    - `max_newton`: Newton iteration cap (static).
+    - `residual_tol`: a point is flagged as not converged when the periodicity residual
+      (max-norm, canonical units) exceeds this.
+    """
+
+    steps: int = eqx.field(static=True, default=16)
+    rtol: float = eqx.field(static=True, default=1e-11)
+    atol: float = eqx.field(static=True, default=1e-11)
+    max_newton: int = eqx.field(static=True, default=30)
+    residual_tol: float = eqx.field(static=True, default=1e-8)
+
+    def __check_init__(self):
+        if not (isinstance(self.steps, int) and self.steps >= 4):
+            raise ValueError(f"solver.steps must be an integer >= 4, got {self.steps!r}")
+        for name in ("rtol", "atol", "residual_tol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
+                raise ValueError(f"solver.{name} must be positive, got {value!r}")
+        if not (isinstance(self.max_newton, int) and self.max_newton >= 1):
+            raise ValueError(f"solver.max_newton must be an integer >= 1, got {self.max_newton!r}")
+
+
+class SteadyState(eqx.Module):
+    """The periodic orbit of one operating point, as returned by `steady_state`.
+
+    **Fields:**
+
+    - `oscillator`: the canonical oscillator, with the drive solved for if it was unknown.
+    - `phase_start`: drive phase `tau0` of the wing's velocity reversal that starts the period.
+    - `angle_start`: wing angle `p0` there (canonical units; positive or negative).
+    - `status`: `SUCCESS`, `NOT_CONVERGED` or `NON_FINITE`.
+    - `residual`: max-norm of the half-period periodicity residual.
+    - `newton_steps`: iterations used.
+    """
+
+    oscillator: CanonicalOscillator
+    phase_start: jnp.ndarray
+    angle_start: jnp.ndarray
+    status: jnp.ndarray
+    residual: jnp.ndarray
+    newton_steps: jnp.ndarray
+
+    @property
+    def converged(self):
+        return self.status == SUCCESS
+
+
+def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
+    """Integrate over `[tau0, tau0 + pi]` from `(p0, 0)`; with the work states if `observables`."""
+    size = STATE_SIZE if observables else SHOOTING_SIZE
+    y0 = jnp.zeros(size, dtype=jnp.result_type(p0, float)).at[ANGLE].set(p0)
+    return integrate(
+        osc.vector_field, tau0, y0, tau0 + jnp.pi, steps, TABLEAU, save_nodes=save_nodes
+    )
+
+
+def first_harmonic(y_end):
+    """`(alpha, beta)` of `p ~ alpha sin tau + beta cos tau` from the half-period Fourier states."""
+    return 2 / jnp.pi * y_end[FOURIER_SIN], 2 / jnp.pi * y_end[FOURIER_COS]
+
+
+def _harmonic_balance(osc, solve_drive):
+    """Describing-function estimate `(tau0, p0, drive)` of the orbit.
+
+    With `p = G sin(tau + psi)` the drag's first harmonic is `(8 c G / 3 pi) p'`, so the
+    linearised impedance is `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi)`.
+    """
+    unit_force = osc.drive_unit_forcing()
+    beta = 8 * osc.drag / (3 * jnp.pi)
+    detuning = osc.stiffness - 1
+    if solve_drive:
+        z = detuning + 1j * (osc.loss * osc.stiffness + beta)
+        gain, drive = jnp.ones_like(osc.drag), jnp.abs(z) / jnp.abs(unit_force)
+    else:
+        drive = osc.drive
+        force = drive * jnp.abs(unit_force)
+        # Solve G |Z(G)| = |F| by Newton from an upper bound; the function is convex increasing.
+        upper_linear = force / jnp.sqrt(detuning**2 + (osc.loss * osc.stiffness) ** 2 + 1e-300)
+        upper_drag = jnp.sqrt(force / jnp.maximum(beta, 1e-300))
+        gain = jnp.minimum(upper_linear, upper_drag)
+        damping0 = osc.loss * osc.stiffness
+        for _ in range(30):
+            damping = damping0 + beta * gain
+            g = gain**2 * (detuning**2 + damping**2) - force**2
+            dg = 2 * gain * (detuning**2 + damping**2) + 2 * gain**2 * damping * beta
+            gain = gain - g / jnp.where(dg > 0, dg, 1.0)
+        z = detuning + 1j * (osc.loss * osc.stiffness + beta * gain)
+    psi = jnp.angle(unit_force / z)
+    return jnp.pi / 2 - psi, gain, drive
+
+
+def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
+    """Periodic steady state of one canonical operating point.
+
+    **Arguments:**
+
+    - `osc`: a `CanonicalOscillator`.
+    - `config`: a `SolverConfig`.
+    - `solve_drive`: if `True`, the drive is unknown and the first-harmonic wing amplitude is
+      fixed at 1 (the non-dimensional points of spec section 2).
+
+    **Returns:** a `SteadyState`. Never raises on a failed point: `status` flags it.
+    """
+    steps = config.steps
+
+    def residual(x, args):
+        o = args.with_drive(x[2]) if solve_drive else args
+        y1 = half_period(o, x[0], x[1], steps)
+        r = [y1[ANGLE] + x[1], y1[VELOCITY]]
+        if solve_drive:
+            alpha, beta = first_harmonic(y1)
+            r.append(jnp.sqrt(alpha**2 + beta**2) - 1)
+        return jnp.stack(r)
+
+    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
+    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
+    solver = optx.Newton(rtol=config.rtol, atol=config.atol)
+    sol = optx.root_find(
+        residual, solver, x0, args=osc, max_steps=config.max_newton, throw=False
+    )
+    x = sol.value
+    final = residual(x, osc)
+    res = jnp.max(jnp.abs(final))
+    finite = jnp.all(jnp.isfinite(x)) & jnp.isfinite(res)
+    ok = (sol.result == optx.RESULTS.successful) & (res <= config.residual_tol)
+    status = jnp.where(finite, jnp.where(ok, SUCCESS, NOT_CONVERGED), NON_FINITE)
+    solved = osc.with_drive(x[2]) if solve_drive else osc
+    return SteadyState(
+        oscillator=solved,
+        phase_start=x[0],
+        angle_start=x[1],
+        status=status,
+        residual=res,
+        newton_steps=sol.stats["num_steps"],
+    )

@@ -1,0 +1,7 @@
+"""The spring-wing models, one per file."""
+
+from ._base import AbstractSpringWing as AbstractSpringWing
+from .nondimensional import NondimensionalParallel as NondimensionalParallel
+from .nondimensional import NondimensionalSeries as NondimensionalSeries
+from .parallel import ParallelSpringWing as ParallelSpringWing
+from .series import SeriesSpringWing as SeriesSpringWing
