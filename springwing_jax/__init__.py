@@ -18,6 +18,7 @@ from ._observables import period_observables as period_observables  # noqa: E402
 from ._point import PointResult as PointResult  # noqa: E402
 from ._point import point_timeseries as point_timeseries  # noqa: E402
 from ._point import solve_point as solve_point  # noqa: E402
+from ._point import solve_point_jit as solve_point_jit  # noqa: E402
 from ._point import solve_steady_state as solve_steady_state  # noqa: E402
 from ._steady import STATUS_MESSAGES as STATUS_MESSAGES  # noqa: E402
 from ._steady import SolverConfig as SolverConfig  # noqa: E402

@@ -139,3 +139,9 @@ def point_timeseries(model, config=SolverConfig()):
     for name in ("aero", "inertial", "elastic", "structural", "motor"):
         out[name] = ts[name] * torque_unit
     return jax.tree.map(lambda x: jnp.where(ss.status == SUCCESS, x, jnp.nan), out)
+
+
+@eqx.filter_jit
+def solve_point_jit(model, config=SolverConfig()):
+    """`solve_point` under `equinox.filter_jit`: compiled once per shape and configuration."""
+    return solve_point(model, config)
