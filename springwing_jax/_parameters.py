@@ -44,6 +44,9 @@ _CLASSES = {
     ("parallel", "nondimensional"): NondimensionalParallel,
 }
 
+NONNEGATIVE = frozenset({"drag", "loss"})
+"""Parameters that may be zero; all others must be strictly positive."""
+
 MODELS = ("series", "parallel")
 FORMS = ("dimensional", "nondimensional")
 

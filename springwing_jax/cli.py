@@ -160,6 +160,78 @@ def point(
         typer.echo("warning: the steady state did not converge; observables are NaN", err=True)
 
 
+@app.command()
+def sweep(
+    file: Annotated[Path, typer.Argument(help="TOML sweep file (see sweeps/).")],
+    out: Annotated[Path, typer.Option("--out", help="Output .zarr or .nc path.")],
+    resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep at --out.")] = False,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out.")] = False,
+    scheduler: Annotated[Optional[str], typer.Option(
+        help="dask.distributed scheduler address to farm chunks to.")] = None,
+    workers: Annotated[Optional[int], typer.Option(
+        help="Run on a local dask cluster of N worker processes.")] = None,
+    progress: Annotated[Optional[bool], typer.Option(
+        "--progress/--no-progress", help="Progress line (default: on a terminal).")] = None,
+):
+    """Run a grid of operating points and write a labelled xarray Dataset (Zarr or netCDF)."""
+    from .sweep import StoreError, SweepError, load_sweep, run_sweep
+    from .sweep._store import check_output
+
+    try:
+        spec = load_sweep(file)
+        check_output(out, resume=resume, overwrite=overwrite)
+    except (SweepError, StoreError) as err:
+        raise UserError(str(err)) from None
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    _enable_compilation_cache()
+    typer.echo(f"springwing sweep: {spec.size} points {dict(zip(spec.axes, spec.shape))} "
+               f"-> {out}", err=True)
+    try:
+        ds = run_sweep(spec, out, resume=resume, overwrite=overwrite, progress=progress,
+                       scheduler=scheduler, workers=workers)
+    except StoreError as err:
+        raise UserError(str(err)) from None
+    except KeyboardInterrupt:
+        raise UserError(f"interrupted; finish with: springwing sweep {file} --out {out} "
+                        "--resume") from None
+    n_ok = int(ds.converged.sum())
+    typer.echo(f"wrote {out}: {n_ok}/{spec.size} points converged", err=True)
+
+
+@app.command()
+def plot(
+    results: Annotated[Path, typer.Argument(help="Sweep results (.zarr or .nc).")],
+    var: Annotated[str, typer.Option(help="Variable to draw.")] = "efficiency",
+    x: Annotated[str, typer.Option("--x", help="Dimension on the x axis.")] = "frequency",
+    y: Annotated[str, typer.Option("--y", help="Dimension on the y axis.")] = "motor_amplitude",
+    sel: Annotated[Optional[list[str]], typer.Option(
+        help="Fix another dimension, KEY=VALUE (nearest); repeatable.")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Figure path (.png or .pdf).")] = Path(
+        "figure.png"),
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing figure.")] = False,
+):
+    """Heatmap of a 2-D slice of sweep results, with contours and a colour bar."""
+    from .plot import PlotError, heatmap
+    from .sweep import open_results
+
+    if out.suffix.lower() not in (".png", ".pdf"):
+        raise UserError(f"--out: {out} must end in .png or .pdf")
+    if out.exists() and not overwrite:
+        raise UserError(f"--out: {out} exists (use --overwrite)")
+    if not results.exists():
+        raise UserError(f"{results}: no such results")
+    try:
+        ds = open_results(results)
+    except Exception as err:  # noqa: BLE001 - any unreadable store
+        raise UserError(f"{results}: cannot open as sweep results ({type(err).__name__})") from None
+    try:
+        heatmap(ds, var, x, y, out, sel=sel)
+    except PlotError as err:
+        raise UserError(str(err)) from None
+    typer.echo(f"wrote {out}", err=True)
+
+
 def main(argv=None):
     """Console-script entry point: one-line errors and exit status 2 for bad input."""
     try:

@@ -1,0 +1,45 @@
+"""Farming sweep chunks to a dask.distributed cluster.
+
+Each task solves one chunk on a worker (the jitted chunk function is compiled once per worker
+process and cached) and returns numpy arrays; the client writes each result to the work store as
+it arrives, so only one process ever writes and resumption works exactly as in-process. A worker
+that dies takes its running tasks with it; the scheduler reruns them on another worker.
+
+On a SLURM cluster, start the cluster with dask-jobqueue and pass its address:
+
+```python
+from dask_jobqueue import SLURMCluster
+cluster = SLURMCluster(cores=2, memory="8GB", walltime="01:00:00")
+cluster.scale(jobs=10)
+print(cluster.scheduler_address)   # springwing sweep FILE --out OUT --scheduler ADDRESS
+```
+"""
+
+from ._run import solve_chunk
+
+
+def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=None):
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = {
+            client.submit(solve_chunk, spec, start, key=f"springwing-chunk-{index}",
+                          retries=3, pure=False): (index, start)
+            for index, start in todo
+        }
+        for future in as_completed(futures):
+            index, start = futures[future]
+            on_result(index, start, future.result())
+            progress.update(min(spec.chunk_size, spec.size - start))
+            future.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,228 @@
+"""Sweep files: TOML in, a validated `SweepSpec` out, before any work starts.
+
+```toml
+model = "series"            # series | parallel
+form = "nondimensional"     # dimensional | nondimensional
+
+[grid]                      # one key per parameter of the system, in the order of the dims
+weis_fogh = { geomspace = [0.5, 10, 100] }
+reduced_stiffness = { linspace = [0.3, 3, 100] }
+loss = [0.0, 0.1, 0.2, 0.5]
+
+[solver]                    # optional: SolverConfig fields
+steps = 16
+
+[output]                    # optional
+chunk_size = 8192
+```
+
+A grid value is a number (a scalar coordinate: stored as an attribute-like scalar coordinate,
+not a dimension), a list (a dimension, even of length 1), `{ linspace = [a, b, n] }`,
+`{ geomspace = [a, b, n] }` or `{ arange = [start, stop, step] }`. `arange` includes `stop` when
+it lies on the grid to within 1e-9 of a step (so `{ arange = [10, 65, 5] }` gives 10, 15, ..., 65),
+unlike `numpy.arange`.
+"""
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._parameters import FORMS, MODELS, NONNEGATIVE, UNITS, parameter_names
+
+TOP_KEYS = ("model", "form", "grid", "solver", "output")
+SOLVER_KEYS = {"steps": int, "rtol": float, "atol": float, "max_newton": int,
+               "residual_tol": float}
+OUTPUT_KEYS = {"chunk_size": int}
+DEFAULT_CHUNK = 8192
+MAX_POINTS = 10**9
+
+
+class SweepError(ValueError):
+    """A malformed sweep file; the message names the key."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: system, grid axes in order, solver and output settings."""
+
+    model: str
+    form: str
+    axes: dict  # name -> 1-D float array (dimensions, in order)
+    scalars: dict  # name -> float (scalar coordinates)
+    solver: dict = field(default_factory=dict)
+    chunk_size: int = DEFAULT_CHUNK
+    source: str = ""
+
+    @property
+    def shape(self):
+        return tuple(len(v) for v in self.axes.values())
+
+    @property
+    def size(self):
+        return math.prod(self.shape)
+
+    def to_dict(self):
+        """The resolved sweep: every axis as an explicit list (stored in the output's attrs)."""
+        return {
+            "model": self.model,
+            "form": self.form,
+            "grid": {**{k: [float(x) for x in v] for k, v in self.axes.items()},
+                     **{k: float(v) for k, v in self.scalars.items()}},
+            "solver": dict(self.solver),
+            "output": {"chunk_size": self.chunk_size},
+        }
+
+
+def _number(key, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SweepError(f"{key}: expected a number, got {type(value).__name__} {value!r}")
+    if not math.isfinite(value):
+        raise SweepError(f"{key}: must be finite, got {value!r}")
+    return float(value)
+
+
+def _count(key, value):
+    if isinstance(value, bool) or not isinstance(value, int) or isinstance(value, float):
+        raise SweepError(f"{key}: the number of points must be an integer, got {value!r}")
+    if value < 1:
+        raise SweepError(f"{key}: the number of points must be at least 1, got {value}")
+    return value
+
+
+def _axis(key, value):
+    """One grid value -> (array, is_dimension)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return np.array([_number(key, value)]), False
+    if isinstance(value, list):
+        if not value:
+            raise SweepError(f"{key}: empty list")
+        return np.array([_number(f"{key}[{i}]", v) for i, v in enumerate(value)]), True
+    if isinstance(value, dict):
+        if len(value) != 1:
+            raise SweepError(
+                f"{key}: a range table needs exactly one of linspace, geomspace, arange; "
+                f"got {', '.join(value) or 'nothing'}"
+            )
+        (kind, args), = value.items()
+        if kind not in ("linspace", "geomspace", "arange"):
+            raise SweepError(f"{key}: unknown range {kind!r} (use linspace, geomspace or arange)")
+        if not isinstance(args, list) or len(args) != 3:
+            raise SweepError(f"{key}.{kind}: expected a list of 3 numbers, got {args!r}")
+        if kind == "arange":
+            start, stop, step = (_number(f"{key}.arange", a) for a in args)
+            if step == 0 or (stop - start) / step < 0:
+                raise SweepError(f"{key}.arange: step {step} does not lead from {start} to {stop}")
+            n = math.floor((stop - start) / step + 1e-9) + 1
+            if n > MAX_POINTS:
+                raise SweepError(f"{key}.arange: {n} points is too many")
+            return start + step * np.arange(n), True
+        a, b = _number(f"{key}.{kind}", args[0]), _number(f"{key}.{kind}", args[1])
+        n = _count(f"{key}.{kind}", args[2])
+        if kind == "geomspace":
+            if a <= 0 or b <= 0:
+                raise SweepError(f"{key}.geomspace: bounds must be positive, got {a}, {b}")
+            return np.geomspace(a, b, n), True
+        return np.linspace(a, b, n), True
+    raise SweepError(
+        f"{key}: expected a number, a list or a range table, got {type(value).__name__}"
+    )
+
+
+def _check_values(key, arr):
+    positive = key not in NONNEGATIVE
+    bad = ~(arr > 0) if positive else ~(arr >= 0)
+    if np.any(bad):
+        what = "positive" if positive else "non-negative"
+        raise SweepError(f"grid.{key}: values must be {what}, got {float(arr[bad][0])!r}")
+
+
+def _settings(table, name, allowed):
+    if not isinstance(table, dict):
+        raise SweepError(f"{name}: expected a table")
+    out = {}
+    for key, value in table.items():
+        if key not in allowed:
+            raise SweepError(f"{name}.{key}: unknown key (allowed: {', '.join(allowed)})")
+        kind = allowed[key]
+        if kind is int:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise SweepError(f"{name}.{key}: expected a positive integer, got {value!r}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                0 < value < math.inf
+            ):
+                raise SweepError(f"{name}.{key}: expected a positive number, got {value!r}")
+            value = float(value)
+        out[key] = value
+    return out
+
+
+def parse_sweep(data, source=""):
+    """Validate a sweep given as a dict (the parsed TOML); raise `SweepError` naming the key."""
+    for key in data:
+        if key not in TOP_KEYS:
+            raise SweepError(f"{key}: unknown key (allowed: {', '.join(TOP_KEYS)})")
+    for key in ("model", "form", "grid"):
+        if key not in data:
+            raise SweepError(f"{key}: missing")
+    model, form = data["model"], data["form"]
+    if model not in MODELS:
+        raise SweepError(f"model: must be one of {', '.join(MODELS)}, got {model!r}")
+    if form not in FORMS:
+        raise SweepError(f"form: must be one of {', '.join(FORMS)}, got {form!r}")
+    grid = data["grid"]
+    if not isinstance(grid, dict):
+        raise SweepError("grid: expected a table")
+    names = parameter_names(model, form)
+    for key in grid:
+        if key not in names:
+            raise SweepError(
+                f"grid.{key}: unknown parameter for a {form} {model} system "
+                f"(expected {', '.join(names)})"
+            )
+    for key in names:
+        if key not in grid:
+            raise SweepError(f"grid.{key}: missing (a {form} {model} sweep needs {', '.join(names)})")
+    axes, scalars = {}, {}
+    for key, value in grid.items():
+        arr, is_dim = _axis(f"grid.{key}", value)
+        _check_values(key, arr)
+        if is_dim:
+            axes[key] = arr
+        else:
+            scalars[key] = float(arr[0])
+    solver = _settings(data.get("solver", {}), "solver", SOLVER_KEYS)
+    output = _settings(data.get("output", {}), "output", OUTPUT_KEYS)
+    spec = SweepSpec(model, form, axes, scalars, solver,
+                     output.get("chunk_size", DEFAULT_CHUNK), source)
+    if spec.size > MAX_POINTS:
+        raise SweepError(f"grid: {spec.size} points is more than the limit of {MAX_POINTS}")
+    try:
+        from .._steady import SolverConfig
+
+        SolverConfig(**solver)
+    except ValueError as err:
+        raise SweepError(str(err)) from None
+    return spec
+
+
+def load_sweep(path):
+    """Read and validate a TOML sweep file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise SweepError(f"{path}: no such sweep file") from None
+    except OSError as err:
+        raise SweepError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SweepError(f"{path}: invalid TOML ({err})") from None
+    return parse_sweep(data, source=text)
+
+
+__all__ = ["SweepSpec", "SweepError", "parse_sweep", "load_sweep", "UNITS"]
