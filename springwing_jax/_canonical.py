@@ -18,8 +18,9 @@ are O(1)) whatever the dimensional units.
 import equinox as eqx
 import jax.numpy as jnp
 
-# Layout of the integrated state vector. The shooting Newton integrates only the first
-# `SHOOTING_SIZE` states; the observables pass integrates all `STATE_SIZE`.
+# Layout of the integrated state (a tuple of scalars: under `vmap` each is one contiguous
+# vector). The shooting Newton integrates only the first `SHOOTING_SIZE` states; the observables
+# pass integrates all `STATE_SIZE`.
 ANGLE, VELOCITY, FOURIER_SIN, FOURIER_COS, WORK_AERO, WORK_MOTOR, WORK_STRUCT = range(7)
 SHOOTING_SIZE = 4
 STATE_SIZE = 7
@@ -52,77 +53,74 @@ class CanonicalOscillator(eqx.Module):
             return self.stiffness * (1.0 + 1j * self.loss)
         return jnp.ones_like(self.stiffness) + 0j
 
-    def motor(self, tau):
-        """Motor angle and velocity (series) in units of `s`; unused for the parallel model."""
-        return self.drive * jnp.sin(tau), self.drive * jnp.cos(tau)
+    # The drive phase enters only through `sc = (sin tau, cos tau)`; the integrator advances it by
+    # rotation instead of evaluating sines at every stage.
 
-    def torques(self, tau, p, v):
-        """Canonical torques on the wing: (motor, aero, structural part of motor, elastic).
+    def motor(self, sc):
+        """Motor angle and velocity (series) in units of `s`; unused for the parallel model."""
+        sin, cos = sc
+        return self.drive * sin, self.drive * cos
+
+    def torques(self, sc, p, v):
+        """Canonical torques on the wing: (motor, aero, structural, elastic).
 
         Motor torque is what the actuator transmits: the series spring's elastic plus structural
         torque `K (m - p) + gamma K (m' - p')`, or the applied torque `D sin tau` (parallel).
         """
         aero = self.drag * jnp.abs(v) * v
         if self.series:
-            m, mdot = self.motor(tau)
+            m, mdot = self.motor(sc)
             elastic = self.stiffness * (m - p)
             structural = self.loss * self.stiffness * (mdot - v)
             motor = elastic + structural
         else:
             elastic = self.stiffness * p
             structural = self.loss * self.stiffness * v
-            motor = self.drive * jnp.sin(tau)
+            motor = self.drive * sc[0]
         return motor, aero, structural, elastic
 
-    def acceleration(self, tau, p, v):
-        motor, aero, structural, elastic = self.torques(tau, p, v)
+    def acceleration(self, sc, p, v):
+        motor, aero, structural, elastic = self.torques(sc, p, v)
         if self.series:
             return motor - aero
         return motor - elastic - structural - aero
 
-    def motor_power(self, tau, p, v):
+    def motor_power(self, sc, p, v):
         """Actuator power: torque times MOTOR velocity (series) or wing velocity (parallel)."""
-        motor, _, _, _ = self.torques(tau, p, v)
-        if self.series:
-            _, mdot = self.motor(tau)
-            return motor * mdot
-        return motor * v
+        a, b = self.motor_power_factors(sc, p, v)
+        return a * b
 
-    def motor_power_factors(self, tau, p, v):
+    def motor_power_factors(self, sc, p, v):
         """The two smooth factors whose product is `motor_power`: (torque, velocity).
 
         The rectified work splits its quadrature at the sign changes of each factor separately;
         locating the roots of the product instead would miss the thin negative lobes where the
         two factors change sign close together.
         """
-        motor, _, _, _ = self.torques(tau, p, v)
+        motor, _, _, _ = self.torques(sc, p, v)
         if self.series:
-            return motor, jnp.cos(tau)
-        return jnp.sin(tau), v
+            return motor, self.motor(sc)[1]
+        return motor, v
 
-    def structural_power(self, tau, p, v):
+    def structural_power(self, sc, p, v):
         """Power dissipated by the hysteretic term: `gamma K (m' - p')^2` or `gamma K p'^2`."""
-        if self.series:
-            _, mdot = self.motor(tau)
-            rate = mdot - v
-        else:
-            rate = v
+        rate = self.motor(sc)[1] - v if self.series else v
         return self.loss * self.stiffness * rate**2
 
-    def vector_field(self, tau, y, args=None):
-        """Right-hand side of the augmented state: dynamics, Fourier and work integrals.
-
-        Signature `(t, y, args)` as `diffrax.ODETerm` expects. A state of length
-        `SHOOTING_SIZE` carries only the dynamics and the Fourier integrals.
-        """
+    def rates(self, sc, y):
+        """Right-hand side of the augmented state tuple: dynamics, Fourier and work integrals."""
         p, v = y[ANGLE], y[VELOCITY]
-        a = self.acceleration(tau, p, v)
-        sin, cos = jnp.sin(tau), jnp.cos(tau)
-        rates = [v, a, p * sin, p * cos]
-        if y.shape[0] == STATE_SIZE:
-            rates += [
+        sin, cos = sc
+        out = (v, self.acceleration(sc, p, v), p * sin, p * cos)
+        if len(y) == STATE_SIZE:
+            out += (
                 self.drag * jnp.abs(v) ** 3,
-                self.motor_power(tau, p, v),
-                self.structural_power(tau, p, v),
-            ]
-        return jnp.stack(rates)
+                self.motor_power(sc, p, v),
+                self.structural_power(sc, p, v),
+            )
+        return out
+
+    def vector_field(self, tau, y, args=None):
+        """`rates` as an array function of drive phase, with the signature `diffrax.ODETerm`
+        expects, for integrating the canonical form with diffrax's own solvers."""
+        return jnp.stack(self.rates((jnp.sin(tau), jnp.cos(tau)), tuple(y)))

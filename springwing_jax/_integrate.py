@@ -14,6 +14,7 @@ values. Steps are aligned with the wing's velocity reversals by the shooting sec
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 # Butcher tableaux (a, b, c) as nested tuples of Python floats: static, hashable.
 RK4 = (
@@ -38,36 +39,52 @@ def tableau_from_diffrax(solver_cls):
     return tuple(a[:n]), tuple(b), tuple(c[:n])
 
 
-def rk_step(f, t, y, h, tableau):
-    """One explicit Runge-Kutta step of size `h` of `y' = f(t, y)`."""
-    a, b, c = tableau
+def rk_step(rates, phase, stage_rotations, y, h, tableau):
+    """One explicit Runge-Kutta step of `y' = rates(sc, y)` for a state tuple `y`.
+
+    `phase = (sin t, cos t)` at the step start; `stage_rotations[i] = (sin, cos)` of the stage
+    offsets `c_i h`, so each stage's phase is a rotation, not a new sine evaluation.
+    """
+    a, b, _ = tableau
+    s0, c0 = phase
     ks = []
     for i, ai in enumerate(a):
         yi = y
         for aij, kj in zip(ai, ks):
             if aij != 0.0:
-                yi = yi + (h * aij) * kj
-        ks.append(f(t + c[i] * h, yi))
+                yi = tuple(u + (h * aij) * k for u, k in zip(yi, kj))
+        sd, cd = stage_rotations[i]
+        ks.append(rates((s0 * cd + c0 * sd, c0 * cd - s0 * sd), yi))
     out = y
     for bi, ki in zip(b, ks):
         if bi != 0.0:
-            out = out + (h * bi) * ki
+            out = tuple(u + (h * bi) * k for u, k in zip(out, ki))
     return out
 
 
-def integrate(f, t0, y0, t1, steps, tableau=RK4, save_nodes=False):
-    """Integrate `y' = f(t, y)` from `t0` to `t1` in `steps` equal steps.
+def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
+    """Integrate `y' = rates((sin t, cos t), y)` over `[t0, t0 + length]` in `steps` equal steps.
 
-    **Returns:** the final state, and if `save_nodes` the states at all `steps + 1` nodes.
+    `length` (`t1_minus_t0`) must be a Python float, so that every step's phase offset is a
+    constant. The state is a tuple of arrays.
+
+    **Returns:** the final state, and if `save_nodes` the states at all `steps + 1` nodes
+    (a tuple of arrays of shape `(steps + 1,)`).
     """
-    h = (t1 - t0) / steps
+    h = t1_minus_t0 / steps
+    c = np.asarray(tableau[2])
+    stage_rot = tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in c)
+    offsets = h * np.arange(steps)
+    s0, c0 = jnp.sin(t0), jnp.cos(t0)
+    xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
 
-    def body(y, i):
-        t = t0 + i * h
-        y_next = rk_step(f, t, y, h, tableau)
+    def body(y, x):
+        sd, cd = x
+        phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+        y_next = rk_step(rates, phase, stage_rot, y, h, tableau)
         return y_next, (y_next if save_nodes else None)
 
-    y1, ys = jax.lax.scan(body, y0, jnp.arange(steps))
+    y1, ys = jax.lax.scan(body, y0, xs)
     if save_nodes:
-        return y1, jnp.concatenate([y0[None], ys], axis=0)
+        return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0, ys))
     return y1

@@ -67,10 +67,14 @@ def _poly(c, s):
     return p, dp
 
 
+def _sc(tau):
+    return jnp.sin(tau), jnp.cos(tau)
+
+
 def _rectified_motor_work(osc, taus, nodes):
     """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`."""
-    p, v = nodes[:, ANGLE], nodes[:, VELOCITY]
-    a = jax.vmap(osc.acceleration)(taus, p, v)
+    p, v = nodes[ANGLE], nodes[VELOCITY]
+    a = osc.acceleration(_sc(taus), p, v)
     h = taus[1] - taus[0]
 
     def interval(t0, p0, v0, a0, p1, v1, a1):
@@ -78,7 +82,7 @@ def _rectified_motor_work(osc, taus, nodes):
 
         def factors(s):
             q, dq = _poly(c, s)
-            return osc.motor_power_factors(t0 + s, q, dq)
+            return osc.motor_power_factors(_sc(t0 + s), q, dq)
 
         def power(s):
             f1, f2 = factors(s)
@@ -147,10 +151,11 @@ def period_timeseries(ss, steps):
     _, nodes = half_period(osc, ss.phase_start, ss.angle_start, steps, save_nodes=True)
     half = jnp.linspace(0.0, jnp.pi, steps + 1)
     tau = ss.phase_start + jnp.concatenate([half, half[1:] + jnp.pi])
-    p = jnp.concatenate([nodes[:, ANGLE], -nodes[1:, ANGLE]])
-    v = jnp.concatenate([nodes[:, VELOCITY], -nodes[1:, VELOCITY]])
-    motor, aero, structural, elastic = jax.vmap(osc.torques)(tau, p, v)
-    acc = jax.vmap(osc.acceleration)(tau, p, v)
+    p = jnp.concatenate([nodes[ANGLE], -nodes[ANGLE][1:]])
+    v = jnp.concatenate([nodes[VELOCITY], -nodes[VELOCITY][1:]])
+    sc = _sc(tau)
+    motor, aero, structural, elastic = osc.torques(sc, p, v)
+    acc = osc.acceleration(sc, p, v)
     return dict(
         tau=tau,
         angle=p,
@@ -161,5 +166,5 @@ def period_timeseries(ss, steps):
         elastic=elastic,
         structural=structural,
         motor=motor,
-        motor_power=jax.vmap(osc.motor_power)(tau, p, v),
+        motor_power=osc.motor_power(sc, p, v),
     )

@@ -8,21 +8,26 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   at which `p' = 0` and the angle `p0` there, so the state at the start is `(p0, 0)`.
   Integrating from one reversal to the next (`tau0 -> tau0 + pi`) keeps the only non-smooth points
   of the drag `|p'| p'` on step boundaries, so the Runge-Kutta method keeps its full order.
-- Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by Newton (`optimistix.Newton`,
-  forward-mode Jacobian through the scan), started from the harmonic-balance (describing
-  function) estimate. It converges quadratically in 3-5 iterations.
+- Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by Newton with the Jacobian from
+  forward mode through the scan (value and Jacobian in one pass), started from the
+  harmonic-balance (describing function) estimate. It converges quadratically in 3-5
+  iterations. (`optimistix.Newton` does the same job; our own 20-line loop compiles in a third
+  of the time because it traces the integration once per iteration instead of several times.)
 - Non-dimensional points fix the wing amplitude at 1 instead of the drive (spec section 2): the
   drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
   first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
 
-Gradients of anything computed from the result flow through `optimistix`'s implicit adjoint,
-i.e. the implicit function theorem at the periodic orbit.
+Gradients of anything computed from the result flow through `jax.lax.custom_root`, i.e. the
+implicit function theorem at the periodic orbit: no differentiation through Newton's iterations.
 """
+
+import functools
 
 import diffrax as dfx
 import equinox as eqx
+import jax
 import jax.numpy as jnp
-import optimistix as optx
+import numpy as np
 
 from ._canonical import (
     ANGLE,
@@ -109,10 +114,9 @@ class SteadyState(eqx.Module):
 def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
     """Integrate over `[tau0, tau0 + pi]` from `(p0, 0)`; with the work states if `observables`."""
     size = STATE_SIZE if observables else SHOOTING_SIZE
-    y0 = jnp.zeros(size, dtype=jnp.result_type(p0, float)).at[ANGLE].set(p0)
-    return integrate(
-        osc.vector_field, tau0, y0, tau0 + jnp.pi, steps, TABLEAU, save_nodes=save_nodes
-    )
+    zero = jnp.zeros_like(p0)
+    y0 = (p0,) + (zero,) * (size - 1)
+    return integrate(osc.rates, tau0, y0, float(np.pi), steps, TABLEAU, save_nodes=save_nodes)
 
 
 def first_harmonic(y_end):
@@ -150,6 +154,43 @@ def _harmonic_balance(osc, solve_drive):
     return jnp.pi / 2 - psi, gain, drive
 
 
+def _newton(fn, x0, config):
+    """Newton's method with the Jacobian by forward mode, in one pass per iteration.
+
+    Stops when the Newton step is below `atol + rtol |x|` (componentwise), or after
+    `max_newton` iterations. Returns the root and `(residual, iterations, step_converged)`,
+    where `residual` is the max-norm residual at the last iterate whose step was taken.
+    """
+
+    def with_aux(z):
+        r = fn(z)
+        return r, r
+
+    def value_and_jac(x):
+        return jax.jacfwd(with_aux, has_aux=True)(x)
+
+    def cond(carry):
+        _, i, _, done = carry
+        return (i < config.max_newton) & ~done
+
+    def body(carry):
+        x, i, _, _ = carry
+        jac, r = value_and_jac(x)
+        dx = jnp.linalg.solve(jac, r)
+        done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(x))
+        return x - dx, i + 1, jnp.max(jnp.abs(r)), done
+
+    init = (x0, jnp.array(0), jnp.array(jnp.inf, dtype=x0.dtype), jnp.array(False))
+    x, iters, res, done = jax.lax.while_loop(cond, body, init)
+    return x, (res, iters, done)
+
+
+def _tangent_solve(linear_fn, rhs):
+    """Solve `J dx = rhs` for the implicit function theorem (`jax.lax.custom_root`)."""
+    jac = jax.jacfwd(linear_fn)(rhs)
+    return jnp.linalg.solve(jac, rhs)
+
+
 def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
     """Periodic steady state of one canonical operating point.
 
@@ -175,15 +216,15 @@ def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
 
     tau0, p0, drive = _harmonic_balance(osc, solve_drive)
     x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
-    solver = optx.Newton(rtol=config.rtol, atol=config.atol)
-    sol = optx.root_find(
-        residual, solver, x0, args=osc, max_steps=config.max_newton, throw=False
+    x, (res, iters, step_ok) = jax.lax.custom_root(
+        lambda x: residual(x, osc),
+        x0,
+        functools.partial(_newton, config=config),
+        _tangent_solve,
+        has_aux=True,
     )
-    x = sol.value
-    final = residual(x, osc)
-    res = jnp.max(jnp.abs(final))
     finite = jnp.all(jnp.isfinite(x)) & jnp.isfinite(res)
-    ok = (sol.result == optx.RESULTS.successful) & (res <= config.residual_tol)
+    ok = step_ok & (res <= config.residual_tol)
     status = jnp.where(finite, jnp.where(ok, SUCCESS, NOT_CONVERGED), NON_FINITE)
     solved = osc.with_drive(x[2]) if solve_drive else osc
     return SteadyState(
@@ -192,5 +233,5 @@ def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
         angle_start=x[1],
         status=status,
         residual=res,
-        newton_steps=sol.stats["num_steps"],
+        newton_steps=iters,
     )

@@ -73,7 +73,7 @@ def _print_table(rows, title):
 
 ModelOpt = Annotated[str, typer.Option("--model", help="series | parallel")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
-F = Optional[float]
+F = float | None
 
 
 def _system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,
@@ -128,6 +128,7 @@ def point(
     _check_finite_flags(values)
     _enable_compilation_cache()
     import springwing_jax as sw
+
     from ._parameters import UNITS, make_model
 
     try:
@@ -166,11 +167,11 @@ def sweep(
     out: Annotated[Path, typer.Option("--out", help="Output .zarr or .nc path.")],
     resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep at --out.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out.")] = False,
-    scheduler: Annotated[Optional[str], typer.Option(
+    scheduler: Annotated[str | None, typer.Option(
         help="dask.distributed scheduler address to farm chunks to.")] = None,
-    workers: Annotated[Optional[int], typer.Option(
+    workers: Annotated[int | None, typer.Option(
         help="Run on a local dask cluster of N worker processes.")] = None,
-    progress: Annotated[Optional[bool], typer.Option(
+    progress: Annotated[bool | None, typer.Option(
         "--progress/--no-progress", help="Progress line (default: on a terminal).")] = None,
 ):
     """Run a grid of operating points and write a labelled xarray Dataset (Zarr or netCDF)."""
@@ -205,7 +206,7 @@ def plot(
     var: Annotated[str, typer.Option(help="Variable to draw.")] = "efficiency",
     x: Annotated[str, typer.Option("--x", help="Dimension on the x axis.")] = "frequency",
     y: Annotated[str, typer.Option("--y", help="Dimension on the y axis.")] = "motor_amplitude",
-    sel: Annotated[Optional[list[str]], typer.Option(
+    sel: Annotated[list[str] | None, typer.Option(
         help="Fix another dimension, KEY=VALUE (nearest); repeatable.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Figure path (.png or .pdf).")] = Path(
         "figure.png"),

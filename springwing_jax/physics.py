@@ -61,7 +61,7 @@ def torsion_spring_stiffness(shear_modulus, radius, length):
 
 
 def weis_fogh_number(inertia, drag, wing_amplitude):
-    """Weis-Fogh number `N = I / (Gamma th0)`: inertial over aerodynamic torque (paper eq. for N)."""
+    """Weis-Fogh number `N = I / (Gamma th0)`: peak inertial over peak aerodynamic torque."""
     return inertia / (drag * wing_amplitude)
 
 

@@ -185,7 +185,9 @@ def parse_sweep(data, source=""):
             )
     for key in names:
         if key not in grid:
-            raise SweepError(f"grid.{key}: missing (a {form} {model} sweep needs {', '.join(names)})")
+            raise SweepError(
+                f"grid.{key}: missing (a {form} {model} sweep needs {', '.join(names)})"
+            )
     axes, scalars = {}, {}
     for key, value in grid.items():
         arr, is_dim = _axis(f"grid.{key}", value)

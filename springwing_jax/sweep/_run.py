@@ -45,7 +45,7 @@ def output_variables(spec):
     return dtypes
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def chunk_solver(model, form, solver_items):
     """`jit(vmap(solve_point))` for one system and solver configuration (cached per process)."""
     config = SolverConfig(**dict(solver_items))
