@@ -92,11 +92,19 @@ def _rectified_motor_work(osc, taus, nodes):
             f0, f1 = factor(0.0), factor(h)
             crossing = f0 * f1 < 0
             s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
-            for _ in range(6):
+
+            def newton_step(s):
                 val, slope = jax.jvp(factor, (s,), (jnp.ones_like(s),))
                 s = s - val / jnp.where(slope == 0, 1.0, slope)
-                s = jnp.clip(jnp.where(crossing, s, h), 0.0, h)
-            return s
+                return jnp.clip(jnp.where(crossing, s, h), 0.0, h)
+
+            s = jax.lax.stop_gradient(s)
+            for _ in range(5):
+                s = jax.lax.stop_gradient(newton_step(s))
+            # One last step with derivatives: the root's derivative by the implicit function
+            # theorem, without differentiating the iterations. (First derivatives of the work
+            # would not need it, since the integrand vanishes at the root; second ones do.)
+            return newton_step(s)
 
         r1 = root(lambda s: factors(s)[0])
         r2 = root(lambda s: factors(s)[1])

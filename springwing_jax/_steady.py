@@ -17,8 +17,9 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
   first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
 
-Gradients of anything computed from the result flow through `jax.lax.custom_root`, i.e. the
-implicit function theorem at the periodic orbit: no differentiation through Newton's iterations.
+Gradients of anything computed from the result use the implicit function theorem at the
+periodic orbit (a `jax.custom_jvp` rule; reverse mode is its transpose), reusing the Newton
+Jacobian: Newton's iterations are never differentiated.
 """
 
 import functools
@@ -154,41 +155,78 @@ def _harmonic_balance(osc, solve_drive):
     return jnp.pi / 2 - psi, gain, drive
 
 
+def _residual(osc, x, steps, solve_drive):
+    """Half-wave periodicity residual of the shooting unknowns `x = (tau0, p0[, drive])`."""
+    o = osc.with_drive(x[2]) if solve_drive else osc
+    y1 = half_period(o, x[0], x[1], steps)
+    r = [y1[ANGLE] + x[1], y1[VELOCITY]]
+    if solve_drive:
+        alpha, beta = first_harmonic(y1)
+        r.append(jnp.sqrt(alpha**2 + beta**2) - 1)
+    return jnp.stack(r)
+
+
 def _newton(fn, x0, config):
-    """Newton's method with the Jacobian by forward mode, in one pass per iteration.
+    """Newton's method with the Jacobian by forward mode, value and Jacobian in one pass.
 
     Stops when the Newton step is below `atol + rtol |x|` (componentwise), or after
-    `max_newton` iterations. Returns the root and `(residual, iterations, step_converged)`,
-    where `residual` is the max-norm residual at the last iterate whose step was taken.
+    `max_newton` iterations. Returns the root, the Jacobian at the last iterate, and
+    `(residual, iterations, step_converged)` with `residual` the max-norm residual there.
     """
 
     def with_aux(z):
         r = fn(z)
         return r, r
 
-    def value_and_jac(x):
-        return jax.jacfwd(with_aux, has_aux=True)(x)
-
     def cond(carry):
-        _, i, _, done = carry
-        return (i < config.max_newton) & ~done
+        return (carry[1] < config.max_newton) & ~carry[4]
 
     def body(carry):
-        x, i, _, _ = carry
-        jac, r = value_and_jac(x)
+        x, i, _, _, _ = carry
+        jac, r = jax.jacfwd(with_aux, has_aux=True)(x)
         dx = jnp.linalg.solve(jac, r)
         done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(x))
-        return x - dx, i + 1, jnp.max(jnp.abs(r)), done
+        return x - dx, i + 1, jnp.max(jnp.abs(r)), jac, done
 
-    init = (x0, jnp.array(0), jnp.array(jnp.inf, dtype=x0.dtype), jnp.array(False))
-    x, iters, res, done = jax.lax.while_loop(cond, body, init)
-    return x, (res, iters, done)
+    n = x0.shape[0]
+    init = (x0, jnp.array(0), jnp.array(jnp.inf, dtype=x0.dtype),
+            jnp.eye(n, dtype=x0.dtype), jnp.array(False))
+    x, iters, res, jac, done = jax.lax.while_loop(cond, body, init)
+    return x, jac, (res, iters, done)
 
 
-def _tangent_solve(linear_fn, rhs):
-    """Solve `J dx = rhs` for the implicit function theorem (`jax.lax.custom_root`)."""
-    jac = jax.jacfwd(linear_fn)(rhs)
-    return jnp.linalg.solve(jac, rhs)
+def _shoot_impl(osc, config, solve_drive):
+    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
+    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
+    return _newton(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
+def _shoot(osc, config, solve_drive):
+    x, _, aux = _shoot_impl(osc, config, solve_drive)
+    return x, aux
+
+
+@_shoot.defjvp
+def _shoot_jvp(config, solve_drive, primals, tangents):
+    """Implicit function theorem at the orbit: `dx = -J^-1 (dr/dosc) dosc`.
+
+    `J` is the Jacobian of Newton's last iteration, so the derivative costs one extra
+    tangent through the half period (and, in reverse mode, its transpose); Newton's iterations
+    are never differentiated.
+    """
+    (osc,), (dosc,) = primals, tangents
+    x, jac, aux = _shoot_impl(osc, config, solve_drive)
+    _, dr = jax.jvp(lambda o: _residual(o, x, config.steps, solve_drive), (osc,), (dosc,))
+    dx = -jnp.linalg.solve(jac, dr)
+    zeros = jax.tree.map(_zero_tangent, aux)
+    return (x, aux), (dx, zeros)
+
+
+def _zero_tangent(a):
+    if jnp.issubdtype(a.dtype, jnp.inexact):
+        return jnp.zeros_like(a)
+    return np.zeros(a.shape, dtype=jax.dtypes.float0)
 
 
 def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
@@ -203,26 +241,7 @@ def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
 
     **Returns:** a `SteadyState`. Never raises on a failed point: `status` flags it.
     """
-    steps = config.steps
-
-    def residual(x, args):
-        o = args.with_drive(x[2]) if solve_drive else args
-        y1 = half_period(o, x[0], x[1], steps)
-        r = [y1[ANGLE] + x[1], y1[VELOCITY]]
-        if solve_drive:
-            alpha, beta = first_harmonic(y1)
-            r.append(jnp.sqrt(alpha**2 + beta**2) - 1)
-        return jnp.stack(r)
-
-    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
-    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
-    x, (res, iters, step_ok) = jax.lax.custom_root(
-        lambda x: residual(x, osc),
-        x0,
-        functools.partial(_newton, config=config),
-        _tangent_solve,
-        has_aux=True,
-    )
+    x, (res, iters, step_ok) = _shoot(osc, config, solve_drive)
     finite = jnp.all(jnp.isfinite(x)) & jnp.isfinite(res)
     ok = step_ok & (res <= config.residual_tol)
     status = jnp.where(finite, jnp.where(ok, SUCCESS, NOT_CONVERGED), NON_FINITE)

@@ -1,8 +1,11 @@
 """Shared test helpers: an independent scipy reference and tolerance helpers."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
+
+import springwing_jax as sw
 
 
 def tree_allclose(x, y, *, rtol=1e-10, atol=1e-12):
@@ -103,3 +106,94 @@ def _rectified(t, power, dt):
             frac = p0 / (p0 - p1) if p0 > 0 else p1 / (p1 - p0)
             total += 0.5 * max(p0, p1) * frac * dt
     return total
+
+
+# ---------------------------------------------------------------------------------------------
+# Batched solves that share ONE compilation per model class across all test files.
+#
+# Compiling `jit(vmap(solve_point))` costs several seconds per (model class, batch size, config)
+# on the 2-core test machine, far more than running it. Every batch is therefore padded to the
+# same length `BATCH` (with copies of its first point) and cut back after the solve, so each
+# model class compiles once for the whole session whatever the size of the batch a test needs.
+# ---------------------------------------------------------------------------------------------
+
+BATCH = 256
+
+_solve_batched = jax.jit(jax.vmap(sw.solve_point, in_axes=(0, None)))
+
+
+def solve_batch(model, config=None):
+    """`vmap(solve_point)` over a model whose fields are 1-D arrays of one length `n <= BATCH`.
+
+    **Returns:** the `PointResult` with leaves of length `n`, as numpy arrays.
+    """
+    config = sw.SolverConfig() if config is None else config
+    leaves = [np.asarray(x, dtype=np.float64) for x in jax.tree.leaves(model)]
+    n = leaves[0].shape[0]
+    if not all(x.shape == (n,) for x in leaves) or n > BATCH:
+        raise ValueError(f"solve_batch needs 1-D fields of one length <= {BATCH}")
+
+    def pad(x):
+        x = np.asarray(x, dtype=np.float64)
+        return jnp.asarray(np.concatenate([x, np.full(BATCH - n, x[0])]))
+
+    padded = jax.tree.map(pad, model)
+    result = _solve_batched(padded, config)
+    return jax.tree.map(lambda x: np.asarray(x)[:n], result)
+
+
+def batched(cls, **fields):
+    """A model of class `cls` whose fields are float64 arrays (of one shape) built from `fields`."""
+    return cls(**{k: jnp.asarray(np.asarray(v, dtype=np.float64)) for k, v in fields.items()})
+
+
+def dimensional_equivalent(series, weis_fogh, reduced_stiffness, loss, forcing_amplitude, *,
+                           inertia, frequency, wing_amplitude):
+    """Dimensional parameters whose steady state is the non-dimensional point `(N, K_hat, gamma)`
+    at wing amplitude `wing_amplitude`, given that point's forcing amplitude `A`.
+
+    Spec section 2: `Gamma = I / (N th0)`, `k = K_hat I w^2`; the drive is the motor amplitude
+    `A th0` (series) or the torque `A I th0 w^2` (parallel). Arguments broadcast.
+
+    **Returns:** a dict of the dimensional model's fields, as float64 numpy arrays.
+    """
+    n, k_hat, gamma, a, inertia, f, th0 = np.broadcast_arrays(
+        *(np.asarray(x, dtype=np.float64) for x in
+          (weis_fogh, reduced_stiffness, loss, forcing_amplitude, inertia, frequency,
+           wing_amplitude))
+    )
+    w = 2 * np.pi * f
+    out = dict(inertia=inertia, stiffness=k_hat * inertia * w**2, drag=inertia / (n * th0),
+               loss=gamma, frequency=f)
+    if series:
+        out["motor_amplitude"] = a * th0
+    else:
+        out["torque_amplitude"] = a * inertia * th0 * w**2
+    return out
+
+
+def random_dimensional(rng, n, series):
+    """Fields of `n` random dimensional points (series or parallel) with random units, inside the
+    validated box: K_hat log-uniform in [0.2, 5], the canonical drag `c = Gamma s / I` (s the
+    drive's angle scale) log-uniform in [0.03, 3], which puts the emergent N over roughly
+    [0.3, 30], and gamma uniform in [0, 0.5] with a quarter of the points exactly undamped."""
+    inertia = np.exp(rng.uniform(np.log(1e-4), np.log(1.0), n))
+    frequency = np.exp(rng.uniform(np.log(0.3), np.log(20.0), n))
+    w = 2 * np.pi * frequency
+    k_hat = np.exp(rng.uniform(np.log(0.2), np.log(5), n))
+    c = np.exp(rng.uniform(np.log(0.03), np.log(3.0), n))
+    loss = np.where(rng.uniform(size=n) < 0.25, 0.0, rng.uniform(0, 0.5, n))
+    fields = dict(inertia=inertia, stiffness=k_hat * inertia * w**2, loss=loss,
+                  frequency=frequency)
+    if series:
+        drive = rng.uniform(0.1, 1.2, n)  # rad
+        fields.update(motor_amplitude=drive, drag=c * inertia / drive)
+    else:
+        drive = inertia * w**2 * rng.uniform(0.05, 2.0, n)  # N m
+        fields.update(torque_amplitude=drive, drag=c * inertia**2 * w**2 / drive)
+    return fields
+
+
+def wrapped(angle):
+    """Angle difference wrapped to (-pi, pi]."""
+    return np.angle(np.exp(1j * np.asarray(angle)))

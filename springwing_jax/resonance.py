@@ -1,0 +1,143 @@
+"""Resonance of a dimensional series system and its quality factor (spec section 3).
+
+For a fixed motor amplitude the resonant frequency `f_r` maximises the kinematic gain `G_K(f)`.
+It is found from the exact derivative `dG_K/df` (forward mode through the steady state, via the
+implicit function theorem) by bisection on its sign, after a coarse scan has bracketed it; the
+half-maximum frequencies, where `G_K = G_K(f_r) / 2`, are root solves by bisection on the gain
+itself. `Q = f_r / (f_hi - f_lo)`. The paper's own estimator (5th-order polynomial through the
+12 samples nearest the sampled peak) is `polyfit_resonance`, for comparison.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._maximise import bisect, bracket_extremum, derivative
+from ._point import solve_point
+from ._steady import SolverConfig
+from .closed_forms import bennett_frequency
+from .models import SeriesSpringWing
+from .physics import natural_frequency
+
+PAPER_FREQUENCIES = np.round(np.arange(0.5, 4.0 + 1e-9, 0.2), 10)
+"""The paper's sampled drive frequencies (Hz): 0.5 to 3.9 in 0.2 steps (stop not on the grid)."""
+
+
+class Resonance(eqx.Module):
+    """Resonance of one series system at one motor amplitude.
+
+    **Fields:** `resonant_frequency` (Hz), `peak_gain`, `quality_factor`, `lower_frequency` and
+    `upper_frequency` (Hz, half-maximum), `natural_frequency` (Hz), `weis_fogh` and
+    `reduced_stiffness` at resonance, `bennett_frequency` (Hz, `f_n / (1 + 4/N^2)^(1/4)` at that
+    `N`), `efficiency` at resonance, `converged` (peak bracketed, derivative sign change and all
+    steady states converged), `has_lower_half` (the gain falls to half its peak below `f_r`;
+    when it does not, `quality_factor` is NaN).
+    """
+
+    resonant_frequency: jnp.ndarray
+    peak_gain: jnp.ndarray
+    quality_factor: jnp.ndarray
+    lower_frequency: jnp.ndarray
+    upper_frequency: jnp.ndarray
+    natural_frequency: jnp.ndarray
+    weis_fogh: jnp.ndarray
+    reduced_stiffness: jnp.ndarray
+    bennett_frequency: jnp.ndarray
+    efficiency: jnp.ndarray
+    converged: jnp.ndarray
+    has_lower_half: jnp.ndarray
+
+
+def resonance(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
+    """Resonance of a `SeriesSpringWing` at its motor amplitude (its own `frequency` is ignored).
+
+    **Arguments:**
+
+    - `system`: a `SeriesSpringWing` of scalars (`jax.vmap` over amplitudes or systems).
+    - `config`: solver settings.
+    - `scan_points`, `span`: the bracketing scan, `scan_points` frequencies geometrically spaced
+      over `span` times the natural frequency.
+
+    **Returns:** a `Resonance`.
+    """
+    if not isinstance(system, SeriesSpringWing):
+        raise TypeError("resonance needs a SeriesSpringWing (dimensional series system)")
+    f_n = natural_frequency(system.stiffness, system.inertia)
+
+    def at(f):
+        return solve_point(eqx.tree_at(lambda s: s.frequency, system, f), config)
+
+    def gain(f):
+        return at(f).gain
+
+    grid = f_n * jnp.geomspace(span[0], span[1], scan_points)
+    gains = jax.vmap(gain)(grid)
+    lo, hi, i, at_bound = bracket_extremum(grid, gains)
+    dgain = derivative(gain)
+    sign_change = dgain(lo) * dgain(hi) <= 0
+    f_r = bisect(dgain, lo, hi)
+    peak = at(f_r)
+    half = peak.gain / 2
+
+    def excess(f):
+        return gain(f) - half
+
+    idx = jnp.arange(scan_points)
+    below = (gains < half) & (idx < i)
+    above = (gains < half) & (idx > i)
+    has_lower = jnp.any(below)
+    has_upper = jnp.any(above)
+    lo_start = grid[jnp.max(jnp.where(below, idx, 0))]
+    hi_end = grid[jnp.min(jnp.where(above, idx, scan_points - 1))]
+    f_lo = bisect(excess, lo_start, f_r)
+    f_hi = bisect(excess, f_r, hi_end)
+    nan = jnp.nan
+    f_lo = jnp.where(has_lower, f_lo, nan)
+    f_hi = jnp.where(has_upper, f_hi, nan)
+    converged = sign_change & ~at_bound & peak.converged & jnp.all(jnp.isfinite(gains))
+    return Resonance(
+        resonant_frequency=jnp.where(converged, f_r, nan),
+        peak_gain=jnp.where(converged, peak.gain, nan),
+        quality_factor=jnp.where(converged, f_r / (f_hi - f_lo), nan),
+        lower_frequency=f_lo,
+        upper_frequency=f_hi,
+        natural_frequency=f_n,
+        weis_fogh=peak.weis_fogh,
+        reduced_stiffness=peak.reduced_stiffness,
+        bennett_frequency=bennett_frequency(f_n, peak.weis_fogh),
+        efficiency=peak.efficiency,
+        converged=converged,
+        has_lower_half=has_lower,
+    )
+
+
+def polyfit_resonance(frequencies, gains, *, points=12, degree=5):
+    """The paper's estimator: a 5th-order polynomial through the 12 samples nearest the sampled
+    peak, maximised over their span. NumPy, for comparison with `resonance`.
+
+    **Returns:** `(frequency, gain)` of the polynomial's maximum (NaN if fewer samples).
+    """
+    f = np.asarray(frequencies, dtype=float)
+    g = np.asarray(gains, dtype=float)
+    ok = np.isfinite(g)
+    f, g = f[ok], g[ok]
+    if len(f) < max(points, degree + 1):
+        return float("nan"), float("nan")
+    k = int(np.argmax(g))
+    nearest = np.sort(np.argsort(np.abs(f - f[k]))[:points])
+    fs, gs = f[nearest], g[nearest]
+    poly = np.polynomial.Polynomial.fit(fs, gs, degree)
+    crit = poly.deriv().roots()
+    crit = crit[np.isreal(crit)].real
+    cand = np.concatenate([crit[(crit >= fs[0]) & (crit <= fs[-1])], [fs[0], fs[-1]]])
+    best = cand[np.argmax(poly(cand))]
+    return float(best), float(poly(best))
+
+
+def sampled_gains(system, frequencies, config=SolverConfig()):
+    """Gains of `system` at each of `frequencies` (Hz), one vmapped solve."""
+    freqs = jnp.asarray(frequencies, dtype=float)
+    return jax.vmap(
+        lambda f: solve_point(eqx.tree_at(lambda s: s.frequency, system, f), config).gain
+    )(freqs)

@@ -1,0 +1,235 @@
+"""JAX transformations of the point solve: grad, vmap, jit; failure flagging; validation.
+
+Compilation is the expensive part of these tests (the reverse-mode gradient of a point takes
+about a minute to compile on 2 cores), so each transformed function is compiled once and then
+evaluated at several points; the finite differences reuse the batched forward solve that the
+other test files compile anyway (`helpers.solve_batch`).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import batched, random_dimensional, solve_batch, tree_allclose
+
+import springwing_jax as sw
+
+# ------------------------------------------------------------------------------------- grad
+
+# SeriesSpringWing points (inertia, stiffness, drag, loss, motor_amplitude rad, frequency Hz):
+# the paper's middle inertia/stiffness, an undamped one, and a stiff, lossy, high-N one.
+GRAD_POINTS = [
+    (11.5e-3, 0.416, 1.07e-3, 0.1, 0.5, 1.0),
+    (7.0e-3, 0.163, 1.07e-3, 0.0, 0.35, 0.9),
+    (23.0e-3, 0.632, 1.07e-3, 0.3, 0.8, 1.1),
+]
+GRAD_FIELDS = ("stiffness", "inertia", "motor_amplitude", "frequency")
+FD_STEP = 1e-5  # relative
+# Central differences at this step are accurate to ~1e-9 relative here (truncation h^2 ~ 1e-10,
+# solver noise ~1e-14 / h); the tolerance leaves room for that and nothing more.
+GRAD_RTOL = 1e-5
+
+SERIES_FIELDS = ("inertia", "stiffness", "drag", "loss", "motor_amplitude", "frequency")
+
+
+def _series(values):
+    return sw.SeriesSpringWing(**{k: jnp.asarray(v, dtype=float)
+                                  for k, v in zip(SERIES_FIELDS, values)})
+
+
+@jax.jit
+def _series_grads(model):
+    efficiency = jax.grad(lambda m: sw.solve_point(m).efficiency)(model)
+    gain = jax.grad(lambda m: sw.solve_point(m).gain)(model)
+    return efficiency, gain
+
+
+def _central_differences(points, fields, solve, build):
+    """FD derivatives of efficiency and gain for each point and field, in one batched solve."""
+    rows = []
+    for p in points:
+        for name in fields:
+            for sign in (+1, -1):
+                q = dict(p)
+                q[name] = p[name] * (1 + sign * FD_STEP)
+                rows.append(q)
+    r = solve(build({k: [q[k] for q in rows] for k in rows[0]}))
+    assert np.all(r.converged)
+    out = {}
+    for obs in ("efficiency", "gain"):
+        v = getattr(r, obs).reshape(len(points), len(fields), 2)
+        h = np.array([[2 * p[name] * FD_STEP for name in fields] for p in points])
+        out[obs] = (v[..., 0] - v[..., 1]) / h
+    return out
+
+
+def test_grad_series_against_finite_differences():
+    """`jax.grad` of efficiency and gain w.r.t. stiffness, inertia, motor amplitude and
+    frequency (implicit function theorem through the periodic orbit) vs central differences."""
+    points = [dict(zip(SERIES_FIELDS, p)) for p in GRAD_POINTS]
+    fd = _central_differences(points, GRAD_FIELDS, solve_batch,
+                              lambda f: batched(sw.SeriesSpringWing, **f))
+    for i, p in enumerate(GRAD_POINTS):
+        g_eff, g_gain = _series_grads(_series(p))
+        for j, name in enumerate(GRAD_FIELDS):
+            np.testing.assert_allclose(getattr(g_eff, name), fd["efficiency"][i, j],
+                                       rtol=GRAD_RTOL, err_msg=f"d eta / d {name}, point {i}")
+            np.testing.assert_allclose(getattr(g_gain, name), fd["gain"][i, j],
+                                       rtol=GRAD_RTOL, err_msg=f"d G_K / d {name}, point {i}")
+
+
+# NondimensionalSeries points (N, K_hat, gamma): the drive is the solved unknown here, so the
+# gradient goes through the three-unknown root solve.
+NONDIM_GRAD_POINTS = [(3.6, 1.2, 0.1), (1.0, 0.6, 0.0), (10.0, 2.5, 0.4)]
+
+
+@jax.jit
+def _nondim_grads(weis_fogh, reduced_stiffness, loss):
+    def solve(k):
+        return sw.solve_point(sw.NondimensionalSeries(weis_fogh, k, loss))
+
+    return (jax.grad(lambda k: solve(k).efficiency)(reduced_stiffness),
+            jax.grad(lambda k: solve(k).gain)(reduced_stiffness))
+
+
+def test_grad_nondimensional_series_reduced_stiffness():
+    points = [dict(weis_fogh=n, reduced_stiffness=k, loss=g) for n, k, g in NONDIM_GRAD_POINTS]
+    fd = _central_differences(points, ("reduced_stiffness",), solve_batch,
+                              lambda f: batched(sw.NondimensionalSeries, **f))
+    for i, (n, k, g) in enumerate(NONDIM_GRAD_POINTS):
+        g_eff, g_gain = _nondim_grads(*(jnp.asarray(x, dtype=float) for x in (n, k, g)))
+        np.testing.assert_allclose(g_eff, fd["efficiency"][i, 0], rtol=GRAD_RTOL)
+        np.testing.assert_allclose(g_gain, fd["gain"][i, 0], rtol=GRAD_RTOL)
+
+
+# ------------------------------------------------------------------------------- vmap and jit
+
+_TRACES = []
+
+
+@jax.jit
+def _point(model):
+    _TRACES.append(None)  # runs only while tracing: counts compilations
+    return sw.solve_point(model)
+
+
+def _random_series(n, seed):
+    return random_dimensional(np.random.default_rng(seed), n, series=True)
+
+
+def test_vmap_equals_loop():
+    """`vmap(solve_point)` over 100 points equals a Python loop of the jitted point solve.
+
+    To round-off: batched and unbatched code are fused differently by XLA, so they agree to
+    ~1e-15, not bitwise. (`energy_residual` is a difference of works and so carries their
+    round-off relative to the net work: ~1e-14 absolute here, inside `tree_allclose`'s atol.)
+    """
+    fields = _random_series(100, seed=1)
+    batch = solve_batch(batched(sw.SeriesSpringWing, **fields))
+    assert np.all(batch.converged)
+    for i in range(100):
+        single = _point(_series([fields[k][i] for k in SERIES_FIELDS]))
+        expected = jax.tree.map(lambda x: x[i], batch)
+        assert tree_allclose(single, expected, rtol=1e-12), f"point {i}"
+
+
+def test_jit_does_not_recompile_for_new_values():
+    fields = _random_series(5, seed=2)
+    _point(_series([fields[k][0] for k in SERIES_FIELDS]))
+    traces, cache = len(_TRACES), _point._cache_size()
+    for i in range(1, 5):
+        r = _point(_series([fields[k][i] for k in SERIES_FIELDS]))
+        assert bool(r.converged)
+    assert len(_TRACES) == traces
+    assert _point._cache_size() == cache
+
+
+# ------------------------------------------------------------------------------ failed points
+
+
+def test_failed_points_are_flagged_not_raised():
+    """Under vmap a point that cannot be solved is flagged (converged False, a non-SUCCESS
+    status, NaN observables) and does not spoil its neighbours. N = 1e-4 (extreme drag) and
+    K_hat = 1e6 (a spring far too stiff for the fixed step count) overflow the integration."""
+    weis_fogh = np.array([3.6, 1e-4, 3.6, 3.6])
+    reduced_stiffness = np.array([1.2, 1.0, 1e6, 0.8])
+    loss = np.array([0.1, 0.0, 0.1, 0.2])
+    r = solve_batch(batched(sw.NondimensionalSeries, weis_fogh=weis_fogh,
+                            reduced_stiffness=reduced_stiffness, loss=loss))
+    bad = np.array([False, True, True, False])
+    np.testing.assert_array_equal(r.converged, ~bad)
+    assert np.all(r.status[bad] != 0) and np.all(r.status[~bad] == 0)
+    for name in ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh",
+                 "reduced_stiffness", "forcing_amplitude", "work_aero", "work_structural",
+                 "work_motor_net", "work_motor_positive", "energy_residual"):
+        value = getattr(r, name)
+        assert np.all(np.isnan(value[bad])), name
+        assert np.all(np.isfinite(value[~bad])), name
+    # The good neighbours are exactly what they are on their own.
+    alone = solve_batch(batched(sw.NondimensionalSeries, weis_fogh=weis_fogh[~bad],
+                                reduced_stiffness=reduced_stiffness[~bad], loss=loss[~bad]))
+    assert tree_allclose(jax.tree.map(lambda x: x[~bad], r), alone, rtol=1e-12)
+
+
+def test_newton_cap_is_flagged():
+    """One Newton iteration cannot reach the periodicity tolerance: flagged, not raised."""
+    fields = _random_series(3, seed=3)
+    config = sw.SolverConfig(max_newton=1)
+    r = solve_batch(batched(sw.SeriesSpringWing, **fields), config)
+    assert not np.any(r.converged)
+    assert np.all(r.status == 1)  # NOT_CONVERGED
+    assert np.all(np.isnan(r.efficiency)) and np.all(np.isnan(r.wing_amplitude))
+
+
+# --------------------------------------------------------------------------------- validation
+
+GOOD_SERIES = dict(inertia=0.0115, stiffness=0.416, drag=1.07e-3, loss=0.1, motor_amplitude=0.5,
+                   frequency=1.0)
+GOOD_PARALLEL = dict(inertia=0.0115, stiffness=0.416, drag=1.07e-3, loss=0.1,
+                     torque_amplitude=0.05, frequency=1.0)
+
+
+@pytest.mark.parametrize(
+    "cls, good, field, value",
+    [
+        (sw.SeriesSpringWing, GOOD_SERIES, "inertia", -1e-3),
+        (sw.SeriesSpringWing, GOOD_SERIES, "stiffness", 0.0),
+        (sw.SeriesSpringWing, GOOD_SERIES, "frequency", float("nan")),
+        (sw.SeriesSpringWing, GOOD_SERIES, "drag", -1e-3),
+        (sw.SeriesSpringWing, GOOD_SERIES, "motor_amplitude", 0.0),
+        (sw.SeriesSpringWing, GOOD_SERIES, "loss", -0.1),
+        (sw.ParallelSpringWing, GOOD_PARALLEL, "inertia", -1e-3),
+        (sw.ParallelSpringWing, GOOD_PARALLEL, "stiffness", 0.0),
+        (sw.ParallelSpringWing, GOOD_PARALLEL, "frequency", float("nan")),
+        (sw.ParallelSpringWing, GOOD_PARALLEL, "drag", -1e-3),
+        (sw.ParallelSpringWing, GOOD_PARALLEL, "torque_amplitude", float("inf")),
+        (sw.NondimensionalSeries, dict(weis_fogh=3.0, reduced_stiffness=1.0, loss=0.1),
+         "weis_fogh", -3.0),
+        (sw.NondimensionalParallel, dict(weis_fogh=3.0, reduced_stiffness=1.0, loss=0.1),
+         "reduced_stiffness", 0.0),
+        (sw.NondimensionalParallel, dict(weis_fogh=3.0, reduced_stiffness=1.0, loss=0.1),
+         "loss", float("nan")),
+    ],
+)
+def test_invalid_parameters_raise(cls, good, field, value):
+    cls(**good)  # the good point itself is accepted
+    with pytest.raises(ValueError, match=field):
+        cls(**{**good, field: value})
+    # One bad element in a batch is enough.
+    batch = {k: np.full(3, v) for k, v in good.items()}
+    batch[field][1] = value
+    with pytest.raises(ValueError, match=field):
+        cls(**{k: jnp.asarray(v) for k, v in batch.items()})
+
+
+def test_valid_edge_values_accepted():
+    """Zero drag and zero loss are allowed (they are the linear and undamped limits)."""
+    sw.SeriesSpringWing(**{**GOOD_SERIES, "drag": 0.0, "loss": 0.0})
+    sw.ParallelSpringWing(**{**GOOD_PARALLEL, "drag": 0.0, "loss": 0.0})
+
+
+@pytest.mark.parametrize("field, value", [("steps", 2), ("max_newton", 0), ("rtol", -1.0),
+                                          ("residual_tol", float("inf"))])
+def test_invalid_solver_config_raises(field, value):
+    with pytest.raises(ValueError, match=field):
+        sw.SolverConfig(**{field: value})
