@@ -146,3 +146,18 @@ def minimum_gradient_stiffness(weis_fogh, loss, config=SolverConfig(), *, bounds
         efficiency=jnp.where(ok, res.efficiency, nan),
         converged=ok,
     )
+
+
+@eqx.filter_jit
+def solve_optimal_reduced_stiffness(weis_fogh, loss, objective="gain", config=SolverConfig(),
+                                    bounds=(0.2, 5.0)):
+    """`optimal_reduced_stiffness` under `equinox.filter_jit` (what the CLI calls)."""
+    return optimal_reduced_stiffness(weis_fogh, loss, objective, config, bounds=bounds)
+
+
+@eqx.filter_jit
+def solve_optimal_stiffness(inertia, drag, loss, motor_amplitude, frequency,
+                            objective="efficiency", config=SolverConfig(), bounds=(0.2, 5.0)):
+    """`optimal_stiffness` under `equinox.filter_jit` (what the CLI calls)."""
+    return optimal_stiffness(inertia, drag, loss, motor_amplitude, frequency, objective, config,
+                             bounds=bounds)

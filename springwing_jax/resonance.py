@@ -141,3 +141,9 @@ def sampled_gains(system, frequencies, config=SolverConfig()):
     return jax.vmap(
         lambda f: solve_point(eqx.tree_at(lambda s: s.frequency, system, f), config).gain
     )(freqs)
+
+
+@eqx.filter_jit
+def solve_resonance(system, config=SolverConfig()):
+    """`resonance` under `equinox.filter_jit` (what the CLI calls)."""
+    return resonance(system, config)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .._parameters import FORMS, MODELS, NONNEGATIVE, UNITS, parameter_names
 
-TOP_KEYS = ("model", "form", "grid", "solver", "output")
+TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output")
 SOLVER_KEYS = {"steps": int, "rtol": float, "atol": float, "max_newton": int,
                "residual_tol": float}
 OUTPUT_KEYS = {"chunk_size": int}
@@ -55,6 +55,7 @@ class SweepSpec:
     solver: dict = field(default_factory=dict)
     chunk_size: int = DEFAULT_CHUNK
     source: str = ""
+    analysis: str = "steady_state"
 
     @property
     def shape(self):
@@ -67,6 +68,7 @@ class SweepSpec:
     def to_dict(self):
         """The resolved sweep: every axis as an explicit list (stored in the output's attrs)."""
         return {
+            "analysis": self.analysis,
             "model": self.model,
             "form": self.form,
             "grid": {**{k: [float(x) for x in v] for k, v in self.axes.items()},
@@ -118,7 +120,8 @@ def _axis(key, value):
             n = math.floor((stop - start) / step + 1e-9) + 1
             if n > MAX_POINTS:
                 raise SweepError(f"{key}.arange: {n} points is too many")
-            return start + step * np.arange(n), True
+            # Rounded to 12 significant digits: 0.5 + 17 * 0.2 is 3.9, not 3.9000000000000004.
+            return np.array([float(f"{v:.12g}") for v in start + step * np.arange(n)]), True
         a, b = _number(f"{key}.{kind}", args[0]), _number(f"{key}.{kind}", args[1])
         n = _count(f"{key}.{kind}", args[2])
         if kind == "geomspace":
@@ -176,7 +179,21 @@ def parse_sweep(data, source=""):
     grid = data["grid"]
     if not isinstance(grid, dict):
         raise SweepError("grid: expected a table")
-    names = parameter_names(model, form)
+    from ._analyses import ANALYSES
+
+    analysis = data.get("analysis", "steady_state")
+    if analysis not in ANALYSES:
+        raise SweepError(f"analysis: must be one of {', '.join(ANALYSES)}, got {analysis!r}")
+    need = ANALYSES[analysis]
+    if need["model"] and (model, form) != (need["model"], need["form"]):
+        raise SweepError(
+            f"analysis: {analysis} needs model = {need['model']!r}, form = {need['form']!r}"
+        )
+    names = tuple(n for n in parameter_names(model, form) if n != need["solves_for"])
+    if need["solves_for"] in grid:
+        raise SweepError(
+            f"grid.{need['solves_for']}: the {analysis} analysis solves for it; remove it"
+        )
     for key in grid:
         if key not in names:
             raise SweepError(
@@ -198,8 +215,9 @@ def parse_sweep(data, source=""):
             scalars[key] = float(arr[0])
     solver = _settings(data.get("solver", {}), "solver", SOLVER_KEYS)
     output = _settings(data.get("output", {}), "output", OUTPUT_KEYS)
+    default_chunk = DEFAULT_CHUNK if analysis == "steady_state" else 64
     spec = SweepSpec(model, form, axes, scalars, solver,
-                     output.get("chunk_size", DEFAULT_CHUNK), source)
+                     output.get("chunk_size", default_chunk), source, analysis)
     if spec.size > MAX_POINTS:
         raise SweepError(f"grid: {spec.size} points is more than the limit of {MAX_POINTS}")
     try:

@@ -15,6 +15,7 @@ import xarray as xr
 from .._parameters import UNITS, make_model
 from .._point import solve_point
 from .._steady import SolverConfig
+from ._analyses import analysis_solver, variables
 from ._progress import Progress
 from ._store import WorkStore, check_output, fingerprint, remove, work_path
 
@@ -37,7 +38,16 @@ VARIABLES = {
 }
 
 
+def _variables(spec):
+    if spec.analysis == "steady_state":
+        return {n: v[:2] for n, v in VARIABLES.items()}
+    return {n: v[:2] for n, v in variables(spec.analysis).items()}
+
+
 def output_variables(spec):
+    """Names and dtypes of the data variables a sweep writes."""
+    if spec.analysis != "steady_state":
+        return {n: v[2] for n, v in variables(spec.analysis).items()}
     names = [n for n in VARIABLES if not (n == "gain" and spec.model == "parallel")]
     dtypes = {n: np.float64 for n in names}
     dtypes["converged"] = np.bool_
@@ -72,7 +82,11 @@ def chunk_values(spec, start, chunk_size):
 def solve_chunk(spec, start):
     """Solve one chunk in this process; returns numpy arrays of the valid (unpadded) points."""
     values, valid = chunk_values(spec, start, spec.chunk_size)
-    fn = chunk_solver(spec.model, spec.form, tuple(sorted(spec.solver.items())))
+    solver_items = tuple(sorted(spec.solver.items()))
+    if spec.analysis == "steady_state":
+        fn = chunk_solver(spec.model, spec.form, solver_items)
+    else:
+        fn = analysis_solver(spec.analysis, spec.model, spec.form, solver_items)
     result = jax.device_get(fn(values))
     out = {}
     for name, dtype in output_variables(spec).items():
@@ -87,7 +101,8 @@ def _attrs(spec, version):
     solver = {f: getattr(config, f) for f in ("steps", "rtol", "atol", "max_newton",
                                               "residual_tol")}
     return {
-        "title": f"springwing-jax sweep: {spec.form} {spec.model} system",
+        "title": f"springwing-jax {spec.analysis} sweep: {spec.form} {spec.model} system",
+        "analysis": spec.analysis,
         "model": spec.model,
         "form": spec.form,
         "sweep": json.dumps(spec.to_dict()),
@@ -106,8 +121,9 @@ def _dataset(spec, arrays):
     for k, v in spec.scalars.items():
         coords[k] = ((), v, {"units": UNITS[k]})
     data = {}
+    meta = _variables(spec)
     for name, arr in arrays.items():
-        units, long_name = VARIABLES[name]
+        units, long_name = meta[name]
         if name.startswith("work_") and spec.form == "nondimensional":
             units = "I w^2 th0^2"
         data[name] = (dims, arr.reshape(spec.shape), {"units": units, "long_name": long_name})
@@ -194,9 +210,9 @@ def _finalize(spec, store, out, version):
     import dask.array as da
 
     arrays = {}
-    for name in output_variables(spec):
-        arr = da.from_zarr(store.array(name))[: spec.size]
-        arrays[name] = arr
+    for name, dtype in output_variables(spec).items():
+        # Native byte order: netCDF4 rejects the explicit little-endian dtype zarr reports.
+        arrays[name] = da.from_zarr(store.array(name))[: spec.size].astype(np.dtype(dtype))
     ds = _dataset(spec, arrays)
     ds.attrs.update(_attrs(spec, version))
     tmp = out.with_name(out.name + ".tmp")
