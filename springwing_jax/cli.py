@@ -163,8 +163,10 @@ def point(
 
 @app.command()
 def sweep(
-    file: Annotated[Path, typer.Argument(help="TOML sweep file (see sweeps/).")],
-    out: Annotated[Path, typer.Option("--out", help="Output .zarr or .nc path.")],
+    file: Annotated[Path | None, typer.Argument(
+        help="TOML sweep file (see sweeps/); default: the packaged quickstart sweep.")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Output .zarr or .nc path.")] = Path(
+        "quickstart.zarr"),
     resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep at --out.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out.")] = False,
     scheduler: Annotated[str | None, typer.Option(
@@ -178,6 +180,8 @@ def sweep(
     from .sweep import StoreError, SweepError, load_sweep, run_sweep
     from .sweep._store import check_output
 
+    if file is None:
+        file = Path(__file__).parent / "data" / "quickstart.toml"
     try:
         spec = load_sweep(file)
         check_output(out, resume=resume, overwrite=overwrite)
@@ -278,6 +282,7 @@ def resonance(
     import equinox as eqx
 
     import springwing_jax as sw
+
     from .resonance import PAPER_FREQUENCIES, polyfit_resonance, sampled_gains, solve_resonance
 
     config = sw.SolverConfig(steps=steps)
@@ -341,6 +346,7 @@ def optimise(
     import jax.numpy as jnp
 
     import springwing_jax as sw
+
     from .optimise import solve_optimal_reduced_stiffness, solve_optimal_stiffness
 
     config = sw.SolverConfig(steps=steps)

@@ -61,7 +61,7 @@ def variables(analysis):
     return VARIABLES[key]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def analysis_solver(analysis, model, form, solver_items):
     """`jit(vmap(analysis))` for one analysis and solver configuration (cached per process)."""
     from ..optimise import minimum_gradient_stiffness, optimal_reduced_stiffness

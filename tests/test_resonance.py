@@ -1,0 +1,80 @@
+"""Resonance and quality factor against the independent scipy reference."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import scipy_reference
+from scipy.optimize import minimize_scalar
+
+import springwing_jax as sw
+from springwing_jax.resonance import polyfit_resonance, resonance
+
+I, K, GAMMA = 11.5e-3, 0.416, 1.07e-3
+CASES = [  # (loss, motor amplitude in degrees)
+    (0.1, 30.0),
+    (0.0, 1.0),
+    (0.0, 2.0),
+]
+
+
+@pytest.fixture(scope="module")
+def results():
+    loss = jnp.array([c[0] for c in CASES])
+    amp = jnp.deg2rad(jnp.array([c[1] for c in CASES]))
+    n = len(CASES)
+    systems = sw.SeriesSpringWing(jnp.full(n, I), jnp.full(n, K), jnp.full(n, GAMMA), loss, amp,
+                                  jnp.ones(n))
+    return jax.jit(jax.vmap(resonance))(systems)
+
+
+def _ref_gain(loss, amp_deg, f):
+    return scipy_reference(True, I, K, GAMMA, loss, np.deg2rad(amp_deg), f)["gain"]
+
+
+def test_converged(results):
+    assert bool(jnp.all(results.converged))
+
+
+def test_peak_against_scipy_maximiser(results):
+    loss, amp = CASES[0]
+    f_r = float(results.resonant_frequency[0])
+    ref = minimize_scalar(lambda f: -_ref_gain(loss, amp, f), bounds=(0.97 * f_r, 1.03 * f_r),
+                          method="bounded", options={"xatol": 1e-8})
+    assert abs(f_r / ref.x - 1) < 1e-6
+    assert abs(float(results.peak_gain[0]) / -ref.fun - 1) < 1e-8
+
+
+def test_half_maximum_frequencies_against_scipy(results):
+    # The engine's half-maximum frequencies are where the REFERENCE gain is half its peak.
+    loss, amp = CASES[0]
+    peak = _ref_gain(loss, amp, float(results.resonant_frequency[0]))
+    for name in ("lower_frequency", "upper_frequency"):
+        f = float(getattr(results, name)[0])
+        assert abs(_ref_gain(loss, amp, f) / (peak / 2) - 1) < 1e-7, name
+    q = float(results.quality_factor[0])
+    width = float(results.upper_frequency[0] - results.lower_frequency[0])
+    assert q == pytest.approx(float(results.resonant_frequency[0]) / width, rel=1e-12)
+
+
+def test_low_amplitude_undamped_tends_to_natural_frequency(results):
+    f_n = float(results.natural_frequency[1])
+    assert f_n == pytest.approx(np.sqrt(K / I) / (2 * np.pi), rel=1e-14)
+    err_1deg = abs(float(results.resonant_frequency[1]) / f_n - 1)
+    err_2deg = abs(float(results.resonant_frequency[2]) / f_n - 1)
+    assert err_1deg < err_2deg < 1e-2
+    # and the departure shrinks like the drag's equivalent damping squared (~ amplitude^2)
+    assert 2.5 < err_2deg / err_1deg < 5.5
+
+
+def test_polyfit_recovers_a_polynomial_peak():
+    f = np.arange(0.5, 4.0, 0.2)
+    g = 3.0 - (f - 1.37) ** 2 + 0.1 * (f - 1.37) ** 3
+    f_peak, g_peak = polyfit_resonance(f, g)
+    assert f_peak == pytest.approx(1.37, abs=1e-9)
+    assert g_peak == pytest.approx(3.0, abs=1e-9)
+
+
+def test_resonance_rejects_non_series():
+    with pytest.raises(TypeError, match="SeriesSpringWing"):
+        resonance(sw.ParallelSpringWing(I, K, GAMMA, 0.1, 0.05, 1.0))
