@@ -16,6 +16,7 @@ are O(1)) whatever the dimensional units.
 """
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 # Layout of the integrated state (a tuple of scalars: under `vmap` each is one contiguous
@@ -50,8 +51,8 @@ class CanonicalOscillator(eqx.Module):
     def drive_unit_forcing(self):
         """Complex amplitude of the forcing per unit drive: forcing = Im(F e^{i tau})."""
         if self.series:
-            return self.stiffness * (1.0 + 1j * self.loss)
-        return jnp.ones_like(self.stiffness) + 0j
+            return jax.lax.complex(self.stiffness, self.loss * self.stiffness)
+        return jax.lax.complex(jnp.ones_like(self.stiffness), jnp.zeros_like(self.stiffness))
 
     # The drive phase enters only through `sc = (sin tau, cos tau)`; the integrator advances it by
     # rotation instead of evaluating sines at every stage.

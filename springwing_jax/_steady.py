@@ -135,7 +135,7 @@ def _harmonic_balance(osc, solve_drive):
     beta = 8 * osc.drag / (3 * jnp.pi)
     detuning = osc.stiffness - 1
     if solve_drive:
-        z = detuning + 1j * (osc.loss * osc.stiffness + beta)
+        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta)
         gain, drive = jnp.ones_like(osc.drag), jnp.abs(z) / jnp.abs(unit_force)
     else:
         drive = osc.drive
@@ -150,7 +150,7 @@ def _harmonic_balance(osc, solve_drive):
             g = gain**2 * (detuning**2 + damping**2) - force**2
             dg = 2 * gain * (detuning**2 + damping**2) + 2 * gain**2 * damping * beta
             gain = gain - g / jnp.where(dg > 0, dg, 1.0)
-        z = detuning + 1j * (osc.loss * osc.stiffness + beta * gain)
+        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta * gain)
     psi = jnp.angle(unit_force / z)
     return jnp.pi / 2 - psi, gain, drive
 

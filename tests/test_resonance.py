@@ -36,12 +36,28 @@ def test_converged(results):
     assert bool(jnp.all(results.converged))
 
 
-def test_peak_against_scipy_maximiser(results):
+def test_peak_against_scipy_reference(results):
+    """The reference gain curve is stationary at the engine's resonant frequency.
+
+    A scalar maximiser of the reference cannot place a peak to 1e-6 (the reference's 1e-9 noise
+    allows ~3e-5 of flatness), so the reference's own slope at `f_r` is measured instead: a
+    Richardson-extrapolated central difference (error O(d^4)) and the curvature give the offset
+    `-g'/g''` of the reference peak from the engine's, which must be below 1e-6 relative.
+    """
     loss, amp = CASES[0]
     f_r = float(results.resonant_frequency[0])
+    d = 2e-3 * f_r
+    g = {j: _ref_gain(loss, amp, f_r + j * d) for j in (-2, -1, 0, 1, 2)}
+    slope_d = (g[1] - g[-1]) / (2 * d)
+    slope_2d = (g[2] - g[-2]) / (4 * d)
+    slope = (4 * slope_d - slope_2d) / 3
+    curvature = (g[1] + g[-1] - 2 * g[0]) / d**2
+    assert curvature < 0
+    assert abs(slope / curvature) / f_r < 1e-6
+    # And a bounded scalar maximiser of the reference agrees to its own resolution.
     ref = minimize_scalar(lambda f: -_ref_gain(loss, amp, f), bounds=(0.97 * f_r, 1.03 * f_r),
                           method="bounded", options={"xatol": 1e-8})
-    assert abs(f_r / ref.x - 1) < 1e-6
+    assert abs(f_r / ref.x - 1) < 1e-4
     assert abs(float(results.peak_gain[0]) / -ref.fun - 1) < 1e-8
 
 
