@@ -24,7 +24,6 @@ Jacobian: Newton's iterations are never differentiated.
 
 import functools
 
-import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -41,9 +40,18 @@ from ._canonical import (
 )
 from ._integrate import integrate, tableau_from_diffrax
 
-# Dormand-Prince 8(5,3), the tableau of `diffrax.Dopri8`, run at fixed steps: its 8th order makes
-# 16-32 steps per half period enough for 1e-8 accuracy (see tests/test_convergence.py).
-TABLEAU = tableau_from_diffrax(dfx.Dopri8)
+
+@functools.cache
+def tableau():
+    """Dormand-Prince 8(5,3), the tableau of `diffrax.Dopri8`, run at fixed steps: its 8th order
+    makes 16 steps per half period enough for 1e-8 accuracy (tests/test_convergence.py).
+
+    Imported lazily: a process that only calls an exported, pre-traced solver (the CLI's cold
+    start) never needs diffrax.
+    """
+    import diffrax as dfx
+
+    return tableau_from_diffrax(dfx.Dopri8)
 
 # Status codes of a steady-state solve (`SteadyState.status`).
 SUCCESS = 0
@@ -117,7 +125,7 @@ def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
     size = STATE_SIZE if observables else SHOOTING_SIZE
     zero = jnp.zeros_like(p0)
     y0 = (p0,) + (zero,) * (size - 1)
-    return integrate(osc.rates, tau0, y0, float(np.pi), steps, TABLEAU, save_nodes=save_nodes)
+    return integrate(osc.rates, tau0, y0, float(np.pi), steps, tableau(), save_nodes=save_nodes)
 
 
 def first_harmonic(y_end):

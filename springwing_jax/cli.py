@@ -45,10 +45,11 @@ def _enable_compilation_cache():
     try:
         Path(cache).mkdir(parents=True, exist_ok=True)
     except OSError:
-        return
+        return None
     jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return cache
 
 
 def _to_json(obj):
@@ -126,7 +127,6 @@ def point(
     form, values = _system_values(inertia, stiffness, drag, loss, motor_amplitude,
                                   torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
     _check_finite_flags(values)
-    _enable_compilation_cache()
     import springwing_jax as sw
 
     from ._parameters import UNITS, make_model
@@ -136,17 +136,20 @@ def point(
         config = sw.SolverConfig(steps=steps)
     except ValueError as err:
         raise UserError(str(err)) from None
-    result = sw.solve_point_jit(system, config)
+    del system  # validated; the exported function rebuilds it from the same values
+    from ._exported import exported_point
+
+    result = exported_point(model, form, config, _enable_compilation_cache())(values)
     out = {"model": model, "form": form}
     out.update(values)
     keys = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
             "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
             "work_motor_positive", "energy_residual", "residual")
-    res = {k: float(getattr(result, k)) for k in keys}
+    res = {k: result[k] for k in keys}
     if model == "parallel":
         res.pop("gain")
-    res["converged"] = bool(result.converged)
-    res["status"] = sw.STATUS_MESSAGES[int(result.status)]
+    res["converged"] = bool(result["converged"])
+    res["status"] = sw.STATUS_MESSAGES[int(result["status"])]
     out.update(res)
     if as_json:
         typer.echo(_to_json(out))
@@ -157,7 +160,7 @@ def point(
     rows = [(k, v, UNITS.get(k, "")) for k, v in values.items()]
     rows += [(k, v, units.get(k, "")) for k, v in res.items()]
     _print_table(rows, f"springwing point: {form} {model} system")
-    if not result.converged:
+    if not res["converged"]:
         typer.echo("warning: the steady state did not converge; observables are NaN", err=True)
 
 

@@ -1,0 +1,69 @@
+"""A serialised, ready-to-call point function for fast cold starts of `springwing point`.
+
+JAX's persistent compilation cache skips XLA compilation on a second run, but tracing the solver
+in Python still costs a second or more. `exported_point` stores the traced function itself
+(`jax.export`, StableHLO) beside the compilation cache, keyed by model, form, solver settings and
+the versions of the package and of JAX, so a later process only deserialises it. Any problem with
+the stored file falls back to tracing (and rewrites it).
+"""
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+from ._parameters import make_model, parameter_names
+from ._point import solve_point
+from ._steady import SolverConfig
+
+OUTPUTS = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
+           "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
+           "work_motor_positive", "energy_residual", "residual", "converged", "status")
+
+
+def _flat_point(model, form, config):
+    names = parameter_names(model, form)
+
+    def run(x):
+        r = solve_point(make_model(model, form, dict(zip(names, x))), config)
+        return jnp.stack([jnp.asarray(getattr(r, k), dtype=x.dtype) for k in OUTPUTS])
+
+    return jax.jit(run), len(names)
+
+
+def exported_point(model, form, config=SolverConfig(), cache_dir=None):
+    """A function `values (dict, user units) -> dict of floats` for one system kind.
+
+    Values must already be validated (`make_model` on the concrete values does that).
+    """
+    from . import __version__
+
+    fn, n = _flat_point(model, form, config)
+    call = fn
+    if cache_dir is not None:
+        key = "-".join(str(p) for p in (
+            "point", model, form, config.steps, config.rtol, config.atol, config.max_newton,
+            config.residual_tol, __version__, jax.__version__))
+        path = Path(cache_dir) / f"{key}.jaxexport"
+        try:
+            call = jax.export.deserialize(path.read_bytes()).call
+        except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
+            try:
+                exp = jax.export.export(fn)(jax.ShapeDtypeStruct((n,), jnp.float64))
+                tmp = path.with_suffix(".tmp")
+                tmp.write_bytes(exp.serialize())
+                tmp.replace(path)
+                call = exp.call
+            except Exception:  # noqa: BLE001 - an unwritable cache must not stop the run
+                call = fn
+    names = parameter_names(model, form)
+
+    def point(values):
+        x = jnp.asarray([float(values[k]) for k in names], dtype=jnp.float64)
+        out = [float(v) for v in call(x)]
+        return dict(zip(OUTPUTS, out))
+
+    return point
+
+
+__all__ = ["exported_point", "make_model"]
