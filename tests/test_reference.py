@@ -2,16 +2,17 @@
 
 The reference integrates the DIMENSIONAL equations of spec section 1 from rest with
 `solve_ivp(DOP853, rtol=1e-10)` until the period-boundary state repeats, and measures the last
-period on 20000 samples. It shares no code with the package. Its own accuracy (checked by
-tightening `settle_tol` and `samples`) is about 1e-10 in amplitude and phase and 3e-8 in the
-efficiency (linear interpolation of the rectified-power crossings), so every comparison below
-holds to 1e-6 relative (phase: 1e-6 rad absolute).
+period on 20000 samples. It shares no code with the package. Its own accuracy, measured by
+tightening its settling tolerance (1e-11 -> 1e-12) and sampling (20000 -> 80000 samples), is
+about 1e-9 in amplitude and phase (settling) and 3e-8 in the efficiency (linear interpolation
+of the rectified-power crossings), so every comparison below is asserted to 1e-6 relative
+(phase: 1e-6 rad absolute); the engine in fact agrees to those reference errors.
 
 Points are spread over `N` in [0.3, 30], `K_hat` in [0.2, 5], `gamma` in [0, 0.5], with and
 without structural damping. Lightly damped points (gamma = 0, large N, K_hat near resonance) take
 the reference thousands of periods to settle from rest (e.g. the non-dimensional series point
 N = 10, K_hat = 0.5, gamma = 0 needs ~1600 periods, 5 s); the table keeps to points that settle
-in under about 1 s (at most ~250 periods), which is why its undamped points have either small N
+in under about 1 s (at most ~130 periods), which is why its undamped points have either small N
 or a K_hat far from resonance.
 """
 
@@ -119,7 +120,6 @@ def _check_dimensional(series, params, result, i):
         np.testing.assert_allclose(
             result.forcing_amplitude[i],
             p["torque_amplitude"] / (p["inertia"] * ref["amplitude"] * w**2), rtol=RTOL)
-    return ref
 
 
 @pytest.mark.parametrize("i", range(len(SERIES_POINTS)))

@@ -25,9 +25,10 @@ GRAD_POINTS = [
 ]
 GRAD_FIELDS = ("stiffness", "inertia", "motor_amplitude", "frequency")
 FD_STEP = 1e-5  # relative
-# Central differences at this step are accurate to ~1e-9 relative here (truncation h^2 ~ 1e-10,
-# solver noise ~1e-14 / h); the tolerance leaves room for that and nothing more.
-GRAD_RTOL = 1e-5
+# Central differences at this step carry ~h^2 truncation and ~1e-14 / h solver noise; measured
+# agreement of jax.grad with them is at most 3.1e-9 relative (all points, fields and both
+# observables below). The tolerance keeps a wide margin over that without hiding an O(h) error.
+GRAD_RTOL = 1e-6
 
 SERIES_FIELDS = ("inertia", "stiffness", "drag", "loss", "motor_amplitude", "frequency")
 
@@ -84,22 +85,26 @@ NONDIM_GRAD_POINTS = [(3.6, 1.2, 0.1), (1.0, 0.6, 0.0), (10.0, 2.5, 0.4)]
 
 
 @jax.jit
-def _nondim_grads(weis_fogh, reduced_stiffness, loss):
-    def solve(k):
-        return sw.solve_point(sw.NondimensionalSeries(weis_fogh, k, loss))
+def _nondim_efficiency_grad(weis_fogh, reduced_stiffness, loss):
+    def efficiency(k):
+        return sw.solve_point(sw.NondimensionalSeries(weis_fogh, k, loss)).efficiency
 
-    return (jax.grad(lambda k: solve(k).efficiency)(reduced_stiffness),
-            jax.grad(lambda k: solve(k).gain)(reduced_stiffness))
+    return jax.grad(efficiency)(reduced_stiffness)
 
 
 def test_grad_nondimensional_series_reduced_stiffness():
+    """d eta / d K_hat at fixed (N, gamma) vs central differences.
+
+    Only the efficiency: its gradient already depends on d A / d K_hat (the orbit at unit
+    amplitude changes with the solved drive A), so it checks the implicit function theorem of the
+    three-unknown solve; a second gradient (of the gain 1/A) would add ~20 s of compilation.
+    """
     points = [dict(weis_fogh=n, reduced_stiffness=k, loss=g) for n, k, g in NONDIM_GRAD_POINTS]
     fd = _central_differences(points, ("reduced_stiffness",), solve_batch,
                               lambda f: batched(sw.NondimensionalSeries, **f))
     for i, (n, k, g) in enumerate(NONDIM_GRAD_POINTS):
-        g_eff, g_gain = _nondim_grads(*(jnp.asarray(x, dtype=float) for x in (n, k, g)))
-        np.testing.assert_allclose(g_eff, fd["efficiency"][i, 0], rtol=GRAD_RTOL)
-        np.testing.assert_allclose(g_gain, fd["gain"][i, 0], rtol=GRAD_RTOL)
+        grad = _nondim_efficiency_grad(*(jnp.asarray(x, dtype=float) for x in (n, k, g)))
+        np.testing.assert_allclose(grad, fd["efficiency"][i, 0], rtol=GRAD_RTOL)
 
 
 # ------------------------------------------------------------------------------- vmap and jit
@@ -172,13 +177,18 @@ def test_failed_points_are_flagged_not_raised():
 
 
 def test_newton_cap_is_flagged():
-    """One Newton iteration cannot reach the periodicity tolerance: flagged, not raised."""
-    fields = _random_series(3, seed=3)
-    config = sw.SolverConfig(max_newton=1)
-    r = solve_batch(batched(sw.SeriesSpringWing, **fields), config)
-    assert not np.any(r.converged)
-    assert np.all(r.status == 1)  # NOT_CONVERGED
-    assert np.all(np.isnan(r.efficiency)) and np.all(np.isnan(r.wing_amplitude))
+    """One Newton iteration cannot reach the periodicity tolerance: flagged, not raised.
+
+    (A single point: the vmapped case is `test_failed_points_are_flagged_not_raised`, and this
+    configuration costs a compilation of its own.)
+    """
+    fields = _random_series(1, seed=3)
+    solve = jax.jit(sw.solve_point, static_argnums=1)
+    r = solve(_series([fields[k][0] for k in SERIES_FIELDS]), sw.SolverConfig(max_newton=1))
+    assert not bool(r.converged)
+    assert int(r.status) == 1  # NOT_CONVERGED
+    assert np.isfinite(r.residual) and r.residual > sw.SolverConfig().residual_tol
+    assert np.isnan(r.efficiency) and np.isnan(r.wing_amplitude) and np.isnan(r.gain)
 
 
 # --------------------------------------------------------------------------------- validation
