@@ -9,7 +9,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._maximise import bisect, bracket_extremum, maximise
+from ._maximise import search
 from ._point import solve_point
 from ._steady import SolverConfig
 from .closed_forms import bennett_reduced_stiffness
@@ -40,15 +40,16 @@ class StiffnessOptimum(eqx.Module):
 
 def _optimum(point_at, log_grid, objective, stiffness_of):
     def score(log_x):
-        return getattr(point_at(jnp.exp(log_x)), objective)
+        res = point_at(jnp.exp(log_x))
+        return getattr(res, objective), res
 
-    log_x, _, ok = maximise(score, log_grid)
-    res = point_at(jnp.exp(log_x))
-    ok = ok & res.converged
+    found = search(score, log_grid)
+    res = found.aux
+    ok = found.ok & res.converged
     nan = jnp.nan
     return StiffnessOptimum(
         reduced_stiffness=jnp.where(ok, res.reduced_stiffness, nan),
-        stiffness=jnp.where(ok, stiffness_of(jnp.exp(log_x)), nan),
+        stiffness=jnp.where(ok, stiffness_of(jnp.exp(found.x)), nan),
         gain=jnp.where(ok, res.gain, nan),
         efficiency=jnp.where(ok, res.efficiency, nan),
         weis_fogh=res.weis_fogh,
@@ -121,28 +122,28 @@ def minimum_gradient_stiffness(weis_fogh, loss, config=SolverConfig(), *, bounds
     dashed lines): the `K_hat` minimising `|grad eta|^2` over the `(N, K_hat)` plane.
 
     The minimum is where `d/dK |grad eta|^2 = 2 grad eta . (H e_K) = 0`, `H` the Hessian of
-    `eta`, computed exactly by forward-over-forward differentiation through the steady state;
-    bisection on its sign inside the bracket of a coarse scan of `|grad eta|`.
+    `eta`, computed exactly by forward-over-forward differentiation through the steady state
+    (the gradient by `jax.jacfwd`, its `K` derivative by `jax.jvp` in `_maximise.search`);
+    bisection on its sign inside the bracket of a coarse scan of `|grad eta|` (in `log K_hat`).
     """
-    def grad_at(k_hat):
-        return efficiency_gradient(weis_fogh, k_hat, loss, config)
-
-    def slope(log_k):
+    def negative_norm(log_k):
         k = jnp.exp(log_k)
-        g, hk = jax.jvp(grad_at, (k,), (jnp.ones_like(k),))
-        return 2 * jnp.dot(g, hk)
+
+        def eta(x):
+            res = solve_point(NondimensionalSeries(x[0], x[1], loss), config)
+            return res.efficiency, res
+
+        grad, res = jax.jacfwd(eta, has_aux=True)(jnp.stack([weis_fogh, k]))
+        return -jnp.sum(grad**2), (jnp.linalg.norm(grad), res)
 
     log_grid = jnp.linspace(jnp.log(bounds[0]), jnp.log(bounds[1]), scan_points)
-    norms = jax.vmap(lambda lk: jnp.sum(grad_at(jnp.exp(lk)) ** 2))(log_grid)
-    lo, hi, _, at_bound = bracket_extremum(log_grid, norms, maximum=False)
-    ok = (slope(lo) * slope(hi) <= 0) & ~at_bound
-    k = jnp.exp(bisect(slope, lo, hi))
-    res = solve_point(NondimensionalSeries(weis_fogh, k, loss), config)
-    ok = ok & res.converged
+    found = search(negative_norm, log_grid)
+    norm, res = found.aux
+    ok = found.ok & res.converged
     nan = jnp.nan
     return MinimumGradient(
-        reduced_stiffness=jnp.where(ok, k, nan),
-        gradient_norm=jnp.where(ok, jnp.linalg.norm(grad_at(k)), nan),
+        reduced_stiffness=jnp.where(ok, jnp.exp(found.x), nan),
+        gradient_norm=jnp.where(ok, norm, nan),
         efficiency=jnp.where(ok, res.efficiency, nan),
         converged=ok,
     )

@@ -4,8 +4,8 @@ For a fixed motor amplitude the resonant frequency `f_r` maximises the kinematic
 It is found from the exact derivative `dG_K/df` (forward mode through the steady state, via the
 implicit function theorem) by bisection on its sign, after a coarse scan has bracketed it; the
 half-maximum frequencies, where `G_K = G_K(f_r) / 2`, are root solves by bisection on the gain
-itself. `Q = f_r / (f_hi - f_lo)`. The paper's own estimator (5th-order polynomial through the
-12 samples nearest the sampled peak) is `polyfit_resonance`, for comparison.
+itself (`_maximise.search`). `Q = f_r / (f_hi - f_lo)`. The paper's own estimator (5th-order
+polynomial through the 12 samples nearest the sampled peak) is `polyfit_resonance`.
 """
 
 import equinox as eqx
@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._maximise import bisect, bracket_extremum, derivative
+from ._maximise import search
 from ._point import solve_point
 from ._steady import SolverConfig
 from .closed_forms import bennett_frequency
@@ -65,50 +65,29 @@ def resonance(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0))
         raise TypeError("resonance needs a SeriesSpringWing (dimensional series system)")
     f_n = natural_frequency(system.stiffness, system.inertia)
 
-    def at(f):
-        return solve_point(eqx.tree_at(lambda s: s.frequency, system, f), config)
-
     def gain(f):
-        return at(f).gain
+        res = solve_point(eqx.tree_at(lambda s: s.frequency, system, f), config)
+        return res.gain, res
 
     grid = f_n * jnp.geomspace(span[0], span[1], scan_points)
-    gains = jax.vmap(gain)(grid)
-    lo, hi, i, at_bound = bracket_extremum(grid, gains)
-    dgain = derivative(gain)
-    sign_change = dgain(lo) * dgain(hi) <= 0
-    f_r = bisect(dgain, lo, hi)
-    peak = at(f_r)
-    half = peak.gain / 2
-
-    def excess(f):
-        return gain(f) - half
-
-    idx = jnp.arange(scan_points)
-    below = (gains < half) & (idx < i)
-    above = (gains < half) & (idx > i)
-    has_lower = jnp.any(below)
-    has_upper = jnp.any(above)
-    lo_start = grid[jnp.max(jnp.where(below, idx, 0))]
-    hi_end = grid[jnp.min(jnp.where(above, idx, scan_points - 1))]
-    f_lo = bisect(excess, lo_start, f_r)
-    f_hi = bisect(excess, f_r, hi_end)
+    found = search(gain, grid, half_width=True)
+    peak = found.aux
+    f_r = found.x
+    converged = found.ok & peak.converged
     nan = jnp.nan
-    f_lo = jnp.where(has_lower, f_lo, nan)
-    f_hi = jnp.where(has_upper, f_hi, nan)
-    converged = sign_change & ~at_bound & peak.converged & jnp.all(jnp.isfinite(gains))
     return Resonance(
         resonant_frequency=jnp.where(converged, f_r, nan),
         peak_gain=jnp.where(converged, peak.gain, nan),
-        quality_factor=jnp.where(converged, f_r / (f_hi - f_lo), nan),
-        lower_frequency=f_lo,
-        upper_frequency=f_hi,
+        quality_factor=jnp.where(converged, f_r / (found.upper - found.lower), nan),
+        lower_frequency=found.lower,
+        upper_frequency=found.upper,
         natural_frequency=f_n,
         weis_fogh=peak.weis_fogh,
         reduced_stiffness=peak.reduced_stiffness,
         bennett_frequency=bennett_frequency(f_n, peak.weis_fogh),
         efficiency=peak.efficiency,
         converged=converged,
-        has_lower_half=has_lower,
+        has_lower_half=found.has_lower,
     )
 
 
