@@ -13,9 +13,9 @@ from typing import Annotated
 import typer
 
 try:  # typer >= 0.25 vendors click
-    from typer._click.exceptions import ClickException
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError
 except ImportError:  # pragma: no cover
-    from click.exceptions import ClickException
+    from click.exceptions import ClickException, NoArgsIsHelpError
 
 app = typer.Typer(
     add_completion=False,
@@ -227,6 +227,8 @@ def plot(
         raise UserError(f"--out: {out} must end in .png or .pdf")
     if out.exists() and not overwrite:
         raise UserError(f"--out: {out} exists (use --overwrite)")
+    if not out.parent.exists():
+        raise UserError(f"--out: folder {out.parent} does not exist")
     if not results.exists():
         raise UserError(f"{results}: no such results")
     try:
@@ -384,6 +386,9 @@ def main(argv=None):
         app(args=argv, standalone_mode=False, prog_name="springwing")
     except UserError as err:
         print(f"springwing: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except NoArgsIsHelpError as err:
+        print(err.ctx.get_help() if err.ctx else "usage: springwing COMMAND [OPTIONS]")
         sys.exit(2)
     except ClickException as err:
         print(f"springwing: error: {err.format_message()}", file=sys.stderr)

@@ -32,6 +32,9 @@ def slice_2d(ds, var, x, y, sel=None):
     if x == y:
         raise PlotError("--x and --y must differ")
     chosen = _parse_sel(ds, sel)
+    for opt, dim in (("--x", x), ("--y", y)):
+        if dim in chosen:
+            raise PlotError(f"--sel {dim}: is the {opt} axis; it cannot also be fixed")
     others = [d for d in ds[var].dims if d not in (x, y)]
     for d in others:
         if d not in chosen:

@@ -10,7 +10,7 @@ from scipy.optimize import minimize_scalar
 import springwing_jax as sw
 from springwing_jax.resonance import polyfit_resonance, resonance
 
-I, K, GAMMA = 11.5e-3, 0.416, 1.07e-3
+INERTIA, K, GAMMA = 11.5e-3, 0.416, 1.07e-3
 CASES = [  # (loss, motor amplitude in degrees)
     (0.1, 30.0),
     (0.0, 1.0),
@@ -23,13 +23,13 @@ def results():
     loss = jnp.array([c[0] for c in CASES])
     amp = jnp.deg2rad(jnp.array([c[1] for c in CASES]))
     n = len(CASES)
-    systems = sw.SeriesSpringWing(jnp.full(n, I), jnp.full(n, K), jnp.full(n, GAMMA), loss, amp,
-                                  jnp.ones(n))
+    systems = sw.SeriesSpringWing(jnp.full(n, INERTIA), jnp.full(n, K), jnp.full(n, GAMMA),
+                                  loss, amp, jnp.ones(n))
     return jax.jit(jax.vmap(resonance))(systems)
 
 
 def _ref_gain(loss, amp_deg, f):
-    return scipy_reference(True, I, K, GAMMA, loss, np.deg2rad(amp_deg), f)["gain"]
+    return scipy_reference(True, INERTIA, K, GAMMA, loss, np.deg2rad(amp_deg), f)["gain"]
 
 
 def test_converged(results):
@@ -75,12 +75,14 @@ def test_half_maximum_frequencies_against_scipy(results):
 
 def test_low_amplitude_undamped_tends_to_natural_frequency(results):
     f_n = float(results.natural_frequency[1])
-    assert f_n == pytest.approx(np.sqrt(K / I) / (2 * np.pi), rel=1e-14)
+    assert f_n == pytest.approx(np.sqrt(K / INERTIA) / (2 * np.pi), rel=1e-14)
     err_1deg = abs(float(results.resonant_frequency[1]) / f_n - 1)
     err_2deg = abs(float(results.resonant_frequency[2]) / f_n - 1)
     assert err_1deg < err_2deg < 1e-2
-    # and the departure shrinks like the drag's equivalent damping squared (~ amplitude^2)
-    assert 2.5 < err_2deg / err_1deg < 5.5
+    # The shift goes as the square of the drag's equivalent damping c = 8 / (3 pi N); at an
+    # undamped resonance the wing amplitude is ~ ph0 / c, so N ~ c I / (Gamma ph0) and
+    # c^2 ~ Gamma ph0 / I: the departure is LINEAR in the motor amplitude.
+    assert 1.8 < err_2deg / err_1deg < 2.2
 
 
 def test_polyfit_recovers_a_polynomial_peak():
@@ -93,4 +95,4 @@ def test_polyfit_recovers_a_polynomial_peak():
 
 def test_resonance_rejects_non_series():
     with pytest.raises(TypeError, match="SeriesSpringWing"):
-        resonance(sw.ParallelSpringWing(I, K, GAMMA, 0.1, 0.05, 1.0))
+        resonance(sw.ParallelSpringWing(INERTIA, K, GAMMA, 0.1, 0.05, 1.0))

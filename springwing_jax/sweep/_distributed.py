@@ -15,6 +15,9 @@ print(cluster.scheduler_address)   # springwing sweep FILE --out OUT --scheduler
 ```
 """
 
+import hashlib
+import json
+
 from ._run import solve_chunk
 
 
@@ -28,9 +31,11 @@ def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=
         client = Client(cluster)
     else:
         client = Client(scheduler)
+    # Keys unique to this sweep: a shared scheduler must never hand one sweep another's chunk.
+    tag = hashlib.sha1(json.dumps(spec.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
     try:
         futures = {
-            client.submit(solve_chunk, spec, start, key=f"springwing-chunk-{index}",
+            client.submit(solve_chunk, spec, start, key=f"springwing-{tag}-chunk-{index}",
                           retries=3, pure=False): (index, start)
             for index, start in todo
         }

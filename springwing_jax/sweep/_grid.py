@@ -91,6 +91,8 @@ def _count(key, value):
         raise SweepError(f"{key}: the number of points must be an integer, got {value!r}")
     if value < 1:
         raise SweepError(f"{key}: the number of points must be at least 1, got {value}")
+    if value > MAX_POINTS:
+        raise SweepError(f"{key}: {value} points is more than the limit of {MAX_POINTS}")
     return value
 
 
@@ -238,6 +240,8 @@ def load_sweep(path):
         raise SweepError(f"{path}: no such sweep file") from None
     except OSError as err:
         raise SweepError(f"{path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise SweepError(f"{path}: not a text (UTF-8) file") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

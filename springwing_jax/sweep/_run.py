@@ -126,7 +126,9 @@ def _dataset(spec, arrays):
         units, long_name = meta[name]
         if name.startswith("work_") and spec.form == "nondimensional":
             units = "I w^2 th0^2"
-        data[name] = (dims, arr.reshape(spec.shape), {"units": units, "long_name": long_name})
+        if arr.shape != spec.shape:
+            arr = arr.reshape(spec.shape)
+        data[name] = (dims, arr, {"units": units, "long_name": long_name})
     return xr.Dataset(data, coords=coords)
 
 
@@ -210,9 +212,12 @@ def _finalize(spec, store, out, version):
     import dask.array as da
 
     arrays = {}
+    chunks = _uniform_chunks(spec.shape)
     for name, dtype in output_variables(spec).items():
         # Native byte order: netCDF4 rejects the explicit little-endian dtype zarr reports.
-        arrays[name] = da.from_zarr(store.array(name))[: spec.size].astype(np.dtype(dtype))
+        flat = da.from_zarr(store.array(name))[: spec.size].astype(np.dtype(dtype))
+        # Zarr needs uniform chunks; reshaping the flat chunks onto the grid does not give them.
+        arrays[name] = flat.reshape(spec.shape).rechunk(chunks) if spec.shape else flat
     ds = _dataset(spec, arrays)
     ds.attrs.update(_attrs(spec, version))
     tmp = out.with_name(out.name + ".tmp")
@@ -220,9 +225,24 @@ def _finalize(spec, store, out, version):
     if out.suffix == ".zarr":
         ds.to_zarr(str(tmp), mode="w", consolidated=False)
     else:
-        ds.to_netcdf(str(tmp))
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="endian-ness")
+            ds.to_netcdf(str(tmp))
     remove(out)
     tmp.rename(out)
+
+
+def _uniform_chunks(shape, limit=2**20):
+    """Chunk shape for the final store: trailing dimensions whole, at most `limit` elements."""
+    chunks = []
+    room = limit
+    for n in reversed(shape):
+        take = max(1, min(n, room))
+        chunks.append(take)
+        room = max(1, room // n) if take == n else 1
+    return tuple(reversed(chunks))
 
 
 def _open(out):
