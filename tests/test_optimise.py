@@ -11,6 +11,7 @@ from springwing_jax.optimise import (
     minimum_gradient_stiffness,
     optimal_reduced_stiffness,
     optimal_stiffness,
+    solve_optimal_reduced_stiffness,
 )
 
 N = jnp.array([1.0, 3.0, 10.0])
@@ -40,7 +41,7 @@ def test_optimal_reduced_stiffness_is_a_true_maximum(objective):
 def test_gain_optimum_matches_describing_function_at_low_drag():
     # K* = 1 + c^2 + ... with c = gamma + 8/(3 pi N): the harmonic-balance optimum of the gain,
     # exact as N -> infinity. At N = 30, gamma = 0 the non-sinusoidal correction is tiny.
-    opt = jax.jit(optimal_reduced_stiffness)(jnp.array(30.0), jnp.array(0.0), "gain")
+    opt = solve_optimal_reduced_stiffness(jnp.array(30.0), jnp.array(0.0), "gain")
     c = 8 / (3 * np.pi * 30.0)
     assert float(opt.reduced_stiffness) == pytest.approx(1 + c**2, rel=2e-4)
 
@@ -59,13 +60,17 @@ def test_dimensional_optimal_stiffness_is_a_true_maximum():
         k_star / (inertia * (2 * np.pi * freq) ** 2), rel=1e-12)
 
 
+@jax.jit
+def _gradient_and_hvp(n, k, g):
+    """`grad eta` over (N, K_hat) and its K_hat derivative `H e_K`, in one compiled function."""
+    return jax.jvp(lambda kk: efficiency_gradient(n, kk, g), (k,), (jnp.ones_like(k),))
+
+
 def test_hessian_vector_product_against_finite_differences():
     n, k, g = jnp.array(3.0), jnp.array(1.2), jnp.array(0.1)
-    grad = jax.jit(efficiency_gradient)
-    _, hvp = jax.jit(lambda k: jax.jvp(lambda kk: efficiency_gradient(n, kk, g), (k,),
-                                       (jnp.ones_like(k),)))(k)
+    _, hvp = _gradient_and_hvp(n, k, g)
     h = 1e-4
-    fd = (grad(n, k + h, g) - grad(n, k - h, g)) / (2 * h)
+    fd = (_gradient_and_hvp(n, k + h, g)[0] - _gradient_and_hvp(n, k - h, g)[0]) / (2 * h)
     np.testing.assert_allclose(np.asarray(hvp), np.asarray(fd), rtol=1e-5, atol=1e-8)
 
 
@@ -74,9 +79,12 @@ def test_minimum_gradient_is_a_true_minimum():
     res = jax.jit(minimum_gradient_stiffness)(n, g)
     assert bool(res.converged)
     k_star = float(res.reduced_stiffness)
-    ks = k_star * jnp.linspace(0.9, 1.1, 81)
-    norms = jax.jit(jax.vmap(lambda k: jnp.linalg.norm(efficiency_gradient(n, k, g))))(ks)
-    assert float(jnp.min(norms)) >= float(res.gradient_norm) * (1 - 1e-9)
+    norms = [float(jnp.linalg.norm(_gradient_and_hvp(n, jnp.array(k), g)[0]))
+             for k in k_star * np.linspace(0.9, 1.1, 41)]
+    assert min(norms) >= float(res.gradient_norm) * (1 - 1e-9)
+    # The reported norm is the norm of the exact gradient at the reported stiffness.
+    direct = float(jnp.linalg.norm(_gradient_and_hvp(n, jnp.array(k_star), g)[0]))
+    assert direct == pytest.approx(float(res.gradient_norm), rel=1e-9)
 
 
 def test_bad_objective():
