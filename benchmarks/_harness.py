@@ -1,0 +1,236 @@
+"""Timing, accuracy and machine helpers shared by the workloads."""
+
+import contextlib
+import functools
+import math
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+
+
+class Context:
+    """What every workload gets: the size switch, repeats, a scratch folder and a logger."""
+
+    def __init__(self, quick, repeats, tmpdir, references):
+        self.quick = quick
+        self.repeats = repeats
+        self.tmpdir = tmpdir
+        self.references = references  # a `ReferenceCache`
+
+    def log(self, msg):
+        print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def cpu_seconds():
+    """CPU time (user + system) of this process so far, all threads."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def compile_jit(fn, *args):
+    """Lower and compile `fn` (a `jax.jit`-wrapped function) for `args`; time each phase."""
+    t0 = time.perf_counter()
+    lowered = fn.lower(*args)
+    t1 = time.perf_counter()
+    compiled = lowered.compile()
+    t2 = time.perf_counter()
+    return compiled, dict(trace_lower_s=t1 - t0, compile_s=t2 - t1, total_s=t2 - t0)
+
+
+def time_warm(compiled, *args, repeats):
+    """Median wall time of `repeats` warm calls (after one untimed warm-up), with
+    `block_until_ready`; also the CPU time / wall time ratio (how many cores were busy)."""
+    out = jax.block_until_ready(compiled(*args))
+    times, cpu = [], []
+    for _ in range(repeats):
+        c0, t0 = cpu_seconds(), time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - t0)
+        cpu.append(cpu_seconds() - c0)
+    med = statistics.median(times)
+    return out, dict(median_s=med, times_s=times, cores_busy=sum(cpu) / sum(times))
+
+
+def rel_err(value, ref):
+    """Elementwise |value / ref - 1|; NaN (a failed or missing value) becomes inf."""
+    value = np.asarray(value, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    err = np.abs(value - ref) / np.abs(ref)
+    return np.where(np.isfinite(err), err, np.inf)
+
+
+def max_or_none(x):
+    x = np.asarray(x, dtype=float)
+    return None if x.size == 0 else float(np.max(x))
+
+
+class ReferenceCache:
+    """Reference solutions keyed by the point's parameters, computed once per run."""
+
+    def __init__(self, log):
+        self._cache = {}
+        self.seconds = 0.0
+        self.log = log
+
+    def get(self, params):
+        from ._reference import reference
+
+        key = tuple(sorted((k, float(v)) for k, v in params.items()))
+        if key not in self._cache:
+            t0 = time.perf_counter()
+            self._cache[key] = reference(dict(key))
+            self.seconds += time.perf_counter() - t0
+        return self._cache[key]
+
+    def many(self, points):
+        return [self.get(p) for p in points]
+
+
+def row(workload, method, *, points, seconds, max_err_gain=None, max_err_eff=None,
+        ratio=None, accuracy_points=None, note="", **extra):
+    """One line of the results table (also stored in the JSON)."""
+    out = dict(workload=workload, method=method, points=int(points), seconds=float(seconds),
+               points_per_s=float(points / seconds) if seconds > 0 else None,
+               seconds_per_point=float(seconds / points) if points else None,
+               max_rel_err_gain=max_err_gain, max_rel_err_efficiency=max_err_eff,
+               accuracy_points=accuracy_points, speedup_of_engine=ratio, note=note)
+    out.update(extra)
+    return out
+
+
+def target(name, wanted, measured, met, note=""):
+    return dict(name=name, target=wanted, measured=measured, met=bool(met), note=note)
+
+
+# --------------------------------------------------------------------------------------------
+# Machine
+# --------------------------------------------------------------------------------------------
+
+
+def _lscpu():
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return {}
+    out = {}
+    for line in text.splitlines():
+        if ":" in line:
+            k, v = line.split(":", 1)
+            out[k.strip()] = v.strip()
+    return out
+
+
+@functools.cache
+def machine():
+    info = _lscpu()
+    flags = info.get("Flags", "").split()
+    mhz = None
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("cpu MHz"):
+                    mhz = float(line.split(":")[1])
+                    break
+    except OSError:
+        pass
+    return dict(
+        model_name=info.get("Model name", platform.processor()),
+        cpus=os.cpu_count(),
+        threads_per_core=info.get("Thread(s) per core"),
+        cpu_mhz=mhz,
+        avx2="avx2" in flags,
+        avx512f="avx512f" in flags,
+        fma="fma" in flags,
+        hypervisor=info.get("Hypervisor vendor"),
+        memory_gib=_mem_gib(),
+        python=platform.python_version(),
+        jax=jax.__version__,
+        platform=platform.platform(),
+        backend=jax.default_backend(),
+    )
+
+
+def _mem_gib():
+    try:
+        import psutil
+
+        return round(psutil.virtual_memory().total / 2**30, 1)
+    except ImportError:
+        return None
+
+
+def load_average():
+    try:
+        return list(os.getloadavg())
+    except OSError:
+        return None
+
+
+def other_processes_cpu(sample_s=1.0):
+    """Percent of one core used by processes other than this one and its children (psutil)."""
+    try:
+        import psutil
+    except ImportError:
+        return None
+    me = os.getpid()
+    mine = {me} | {c.pid for c in psutil.Process(me).children(recursive=True)}
+    procs = [p for p in psutil.process_iter() if p.pid not in mine]
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.cpu_percent(None)
+    time.sleep(sample_s)
+    total = 0.0
+    for p in procs:
+        with contextlib.suppress(Exception):
+            total += p.cpu_percent(None)
+    return round(total, 1)
+
+
+def peak_flops():
+    """Theoretical float64 peak of the cores (stated assumptions) and a measured DGEMM rate."""
+    m = machine()
+    cores = m["cpus"] or 1
+    ghz = (m["cpu_mhz"] or 0) / 1e3
+    if m["avx512f"]:
+        lanes, isa = 8, "AVX-512"
+    elif m["avx2"]:
+        lanes, isa = 4, "AVX2"
+    else:
+        lanes, isa = 2, "SSE2"
+    fma_units = 2
+    per_cycle = lanes * 2 * fma_units  # 2 flops per FMA lane
+    theoretical = cores * ghz * 1e9 * per_cycle
+    n = 2000
+    a = np.random.default_rng(0).random((n, n))
+    b = np.random.default_rng(1).random((n, n))
+    a @ b
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        a @ b
+        times.append(time.perf_counter() - t0)
+    dgemm = 2 * n**3 / min(times)
+    return dict(
+        theoretical_flops=theoretical,
+        assumptions=(f"{cores} cores x {ghz:.2f} GHz (/proc/cpuinfo, no turbo assumed) x "
+                     f"{isa} {lanes} float64 lanes x 2 (FMA) x {fma_units} FMA units = "
+                     f"{per_cycle} flop/cycle/core"),
+        measured_dgemm_flops=dgemm,
+        dgemm_note=f"numpy {n}x{n} float64 matmul (OpenBLAS, all cores), best of 3, this run",
+    )
+
+
+def fmt_si(x, unit=""):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    for scale, prefix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(x) >= scale:
+            return f"{x / scale:.3g}{prefix}{unit}"
+    return f"{x:.3g}{unit}"
