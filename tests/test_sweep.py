@@ -688,3 +688,25 @@ def test_dask_shared_scheduler_two_sweeps():
         held.result()
         ds = run_sweep(mine, scheduler=cluster.scheduler_address, progress=False)
     assert_same_results(ds, run_sweep(mine, progress=False))
+
+
+def test_nondimensional_sweep_writes_zarr(tmp_path):
+    """A non-dimensional grid sweeps N and K_hat as coordinates; the equal-by-construction
+    outputs are not written again as data variables, and the stored values equal solve_point."""
+    from springwing_jax.sweep import parse_sweep, run_sweep
+
+    spec = parse_sweep({
+        "model": "series", "form": "nondimensional",
+        "grid": {"weis_fogh": [1.0, 3.0], "reduced_stiffness": [0.8, 1.2, 2.0], "loss": 0.1},
+        "output": {"chunk_size": 4},
+    })
+    ds = run_sweep(spec, tmp_path / "nd.zarr")
+    assert "weis_fogh" not in ds.data_vars and "reduced_stiffness" not in ds.data_vars
+    assert ds.efficiency.dims == ("weis_fogh", "reduced_stiffness")
+    assert bool(ds.converged.all())
+    r = sw.solve_point_jit(sw.NondimensionalSeries(jnp.array(3.0), jnp.array(1.2),
+                                                   jnp.array(0.1)))
+    got = ds.efficiency.sel(weis_fogh=3.0, reduced_stiffness=1.2).values
+    np.testing.assert_allclose(got, float(r.efficiency), rtol=1e-12)
+    np.testing.assert_allclose(ds.forcing_amplitude.sel(weis_fogh=3.0, reduced_stiffness=1.2),
+                               float(r.forcing_amplitude), rtol=1e-12)

@@ -46,9 +46,13 @@ def _variables(spec):
 
 def output_variables(spec):
     """Names and dtypes of the data variables a sweep writes."""
+    # A result that is also a coordinate (N and K_hat of a non-dimensional grid: equal to the
+    # inputs by construction) is not written twice.
+    coords = set(spec.axes) | set(spec.scalars)
     if spec.analysis != "steady_state":
-        return {n: v[2] for n, v in variables(spec.analysis).items()}
-    names = [n for n in VARIABLES if not (n == "gain" and spec.model == "parallel")]
+        return {n: v[2] for n, v in variables(spec.analysis).items() if n not in coords}
+    names = [n for n in VARIABLES
+             if not (n == "gain" and spec.model == "parallel") and n not in coords]
     dtypes = {n: np.float64 for n in names}
     dtypes["converged"] = np.bool_
     dtypes["newton_steps"] = np.int32
