@@ -153,7 +153,8 @@ def run(ctx):
     def one(n, label, extra=()):
         toml = work / f"grid_{form}_{n}.toml"
         toml.write_text(sweep_toml(n, form, chunk))
-        ctx.log(f"W3: springwing sweep {' '.join(extra)}, {n:,} {form} points ({label}) ...")
+        ctx.log(f"W3: springwing sweep{''.join(' ' + e for e in extra)}, {n:,} {form} points "
+                f"({label} cache) ...")
         res = run_sweep_cli(toml, work / f"out_{n}.zarr", cache, extra)
         res.update(points=n, form=form, cache=label, points_per_s=n / res["wall_s"],
                    options=" ".join(extra),
@@ -178,10 +179,10 @@ def run(ctx):
     if not ctx.quick:
         # Both cores: the dask backend with two worker processes (each compiles for itself:
         # the CLI's persistent cache setting is not passed to the workers).
-        one(WORKERS_SIZE, "warm, 2 dask workers", ("--workers", "2"))
+        one(WORKERS_SIZE, "warm", ("--workers", "2"))
         for p in work.glob(f"out_{WORKERS_SIZE}.zarr*"):
             _rmtree(p)
-    warm = [r for r in runs if r["cache"] == "warm"]
+    warm = [r for r in runs if r["cache"] == "warm" and not r["options"]]
     rows = []
     from ._harness import row
 
