@@ -3,9 +3,11 @@
 Why not `diffrax.diffeqsolve` on the hot path: the shooting Newton differentiates the one-period
 flow in forward mode (its Jacobian) and the gradients of observables need reverse mode through
 the same flow. `diffeqsolve`'s checkpointed while-loop supports only reverse mode, its
-`ForwardMode` only forward mode, while a fixed-length `scan` supports both and, for a system of
-seven scalars, runs several times faster (see `benchmarks/README.md`). Diffrax stays the tool for
-the adaptive reference integrations (`springwing_jax.reference`).
+`ForwardMode` only forward mode, while a fixed-length `scan` supports both; for a system this
+small it also avoids `diffeqsolve`'s per-step overhead (DESIGN.md measured about 2x for the loop
+alone; we have not benchmarked the two on the shooting problem itself). Diffrax's adaptive
+solvers remain the tool for the naive baseline in `benchmarks/`, and its Dopri8 tableau is the
+method used here.
 
 The step count is a fixed Python integer, so a jitted solve never recompiles for new parameter
 values. Steps are aligned with the wing's velocity reversals by the shooting section (see
