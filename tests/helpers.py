@@ -197,3 +197,31 @@ def random_dimensional(rng, n, series):
 def wrapped(angle):
     """Angle difference wrapped to (-pi, pi]."""
     return np.angle(np.exp(1j * np.asarray(angle)))
+
+
+def cli(argv, capsys):
+    """Run `springwing ARGV` in-process: (exit status, stdout, stderr)."""
+    try:
+        _cli_main()([str(a) for a in argv])
+        code = 0
+    except SystemExit as exit_:
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code, out, err, *fragments):
+    assert code == 2, (code, err)
+    assert out == ""
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("springwing: error: "), err
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+
+
+def _cli_main():
+    from springwing_jax.cli import main
+
+    return main

@@ -16,9 +16,9 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_one_line_error, cli
 
 import springwing_jax as sw
-from springwing_jax.cli import main
 
 DIMENSIONAL = {"inertia": 11.5e-3, "stiffness": 0.416, "drag": 1.07e-3, "loss": 0.1,
                "frequency": 1.5}
@@ -53,28 +53,6 @@ def flags(values, model="series"):
     for key, value in values.items():
         out += [f"--{key.replace('_', '-')}", repr(float(value))]
     return out
-
-
-def cli(argv, capsys):
-    """Run `springwing ARGV` in-process: (exit status, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code, out, err, *fragments):
-    assert code == 2, (code, out, err)
-    assert out == ""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("springwing: error: "), err
-    for fragment in fragments:
-        assert fragment in lines[0], (fragment, lines[0])
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -9,8 +9,8 @@ import struct
 
 import numpy as np
 import pytest
+from helpers import assert_one_line_error, cli
 
-from springwing_jax.cli import main
 from springwing_jax.plot import slice_2d
 from springwing_jax.sweep import open_results, parse_sweep, run_sweep
 
@@ -26,28 +26,6 @@ GRID = {
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 AXES = ["--var", "efficiency", "--x", "frequency", "--y", "motor_amplitude"]
 SEL = ["--sel", "drag=1.07e-3", "--sel", "loss=0.1"]
-
-
-def cli(argv, capsys):
-    """Run `springwing ARGV` in-process: (exit status, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code, out, err, *fragments):
-    assert code == 2, (code, err)
-    assert out == ""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("springwing: error: "), err
-    for fragment in fragments:
-        assert fragment in lines[0], (fragment, lines[0])
 
 
 def assert_png(path):

@@ -25,9 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import zarr
+from helpers import assert_one_line_error, cli
 
 import springwing_jax as sw
-from springwing_jax.cli import main
 from springwing_jax.sweep import (
     SweepError,
     _run,
@@ -72,28 +72,6 @@ def sweep_toml(grid=None, *, head=('model = "series"', 'form = "dimensional"'), 
 def big_grid(n_motor):
     """The tiny sweep with `n_motor` motor amplitudes: 20 n_motor points, same compilation."""
     return sweep_toml({"motor_amplitude": f"{{ linspace = [10.0, 80.0, {n_motor}] }}"})
-
-
-def cli(argv, capsys):
-    """Run `springwing ARGV` in-process: (exit status, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code, out, err, *fragments):
-    assert code == 2, (code, err)
-    assert out == ""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("springwing: error: "), err
-    for fragment in fragments:
-        assert fragment in lines[0], (fragment, lines[0])
 
 
 def assert_same_results(a, b):
