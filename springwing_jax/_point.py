@@ -49,22 +49,6 @@ class PointResult(eqx.Module):
     newton_steps: jnp.ndarray
 
 
-FLOAT_FIELDS = (
-    "wing_amplitude",
-    "phase",
-    "gain",
-    "efficiency",
-    "weis_fogh",
-    "reduced_stiffness",
-    "forcing_amplitude",
-    "work_aero",
-    "work_structural",
-    "work_motor_net",
-    "work_motor_positive",
-    "energy_residual",
-)
-
-
 def solve_steady_state(model, config=SolverConfig()):
     """The `SteadyState` (canonical periodic orbit) of a model's operating point."""
     return steady_state(model.canonical(), config, solve_drive=model.solve_drive)

@@ -75,6 +75,13 @@ def _print_table(rows, title):
 ModelOpt = Annotated[str, typer.Option("--model", help="series | parallel")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 F = float | None
+InertiaOpt = Annotated[F, typer.Option(help="Total inertia I (kg m^2).")]
+StiffnessOpt = Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")]
+DragOpt = Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")]
+LossOpt = Annotated[F, typer.Option(help="Structural loss factor gamma (-).")]
+FrequencyOpt = Annotated[F, typer.Option(help="Drive frequency (Hz).")]
+WeisFoghOpt = Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")]
+StepsOpt = Annotated[int, typer.Option(help="Dopri8 steps per half period.")]
 
 
 def _system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,
@@ -111,16 +118,16 @@ def _check_finite_flags(values):
 @app.command()
 def point(
     model: ModelOpt = "series",
-    inertia: Annotated[F, typer.Option(help="Total inertia I (kg m^2).")] = None,
-    stiffness: Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")] = None,
-    drag: Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")] = None,
-    loss: Annotated[F, typer.Option(help="Structural loss factor gamma (-).")] = None,
+    inertia: InertiaOpt = None,
+    stiffness: StiffnessOpt = None,
+    drag: DragOpt = None,
+    loss: LossOpt = None,
     motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude (degrees), series.")] = None,
     torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude (N m), parallel.")] = None,
-    frequency: Annotated[F, typer.Option(help="Drive frequency (Hz).")] = None,
-    weis_fogh: Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")] = None,
+    frequency: FrequencyOpt = None,
+    weis_fogh: WeisFoghOpt = None,
     reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
-    steps: Annotated[int, typer.Option(help="Dopri8 steps per half period.")] = 16,
+    steps: StepsOpt = 16,
     as_json: JsonOpt = False,
 ):
     """Solve one operating point on its exact periodic steady state and print the observables."""
@@ -270,12 +277,12 @@ def _emit(out, as_json, title, units):
 @app.command()
 def resonance(
     model: ModelOpt = "series",
-    inertia: Annotated[F, typer.Option(help="Total inertia I (kg m^2).")] = None,
-    stiffness: Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")] = None,
-    drag: Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")] = None,
-    loss: Annotated[F, typer.Option(help="Structural loss factor gamma (-).")] = None,
+    inertia: InertiaOpt = None,
+    stiffness: StiffnessOpt = None,
+    drag: DragOpt = None,
+    loss: LossOpt = None,
     motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude (degrees).")] = None,
-    steps: Annotated[int, typer.Option(help="Dopri8 steps per half period.")] = 16,
+    steps: StepsOpt = 16,
     as_json: JsonOpt = False,
 ):
     """Exact resonant frequency, peak gain and quality factor of a dimensional series system."""
@@ -311,16 +318,16 @@ def resonance(
 @app.command()
 def optimise(
     model: ModelOpt = "series",
-    weis_fogh: Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")] = None,
+    weis_fogh: WeisFoghOpt = None,
     inertia: Annotated[F, typer.Option(help="Total inertia I (kg m^2), dimensional.")] = None,
-    drag: Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")] = None,
-    loss: Annotated[F, typer.Option(help="Structural loss factor gamma (-).")] = None,
+    drag: DragOpt = None,
+    loss: LossOpt = None,
     motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude (degrees).")] = None,
-    frequency: Annotated[F, typer.Option(help="Drive frequency (Hz).")] = None,
+    frequency: FrequencyOpt = None,
     objective: Annotated[str, typer.Option(help="gain | efficiency")] = "efficiency",
     k_min: Annotated[float, typer.Option(help="Lower bound of K_hat.")] = 0.2,
     k_max: Annotated[float, typer.Option(help="Upper bound of K_hat.")] = 5.0,
-    steps: Annotated[int, typer.Option(help="Dopri8 steps per half period.")] = 16,
+    steps: StepsOpt = 16,
     as_json: JsonOpt = False,
 ):
     """The spring that maximises gain or efficiency: non-dimensional (--weis-fogh) or for a
