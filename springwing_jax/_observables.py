@@ -10,6 +10,9 @@ smooth piece. This keeps the efficiency accurate to the integrator's order inste
 or second order that a quadrature across the kinks would give.
 """
 
+import functools
+import operator
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -19,6 +22,12 @@ from ._canonical import ANGLE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
 from ._steady import first_harmonic, half_period
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
+# Newton steps per root of a power factor on an interval's interpolant (quadratic from a
+# linear-interpolation start: 1e-3 -> 1e-6 -> 1e-12 of the step; the work's error is the
+# square of the root's).
+_ROOT_NEWTON = 4
+import os
+_B = os.environ.get('B') == '1'
 
 
 class PeriodObservables(eqx.Module):
@@ -47,17 +56,17 @@ class PeriodObservables(eqx.Module):
 
 def _hermite5(h, p0, v0, a0, p1, v1, a1):
     """Coefficients (ascending powers of the local time) of the quintic Hermite interpolant."""
-    # Solve for c3, c4, c5 from the conditions at the right end; closed form.
     d0 = p1 - (p0 + v0 * h + 0.5 * a0 * h**2)
     d1 = v1 - (v0 + a0 * h)
     d2 = a1 - a0
     c3 = (10 * d0 - 4 * d1 * h + 0.5 * d2 * h**2) / h**3
     c4 = (-15 * d0 + 7 * d1 * h - d2 * h**2) / h**4
     c5 = (6 * d0 - 3 * d1 * h + 0.5 * d2 * h**2) / h**5
-    return jnp.stack([p0, v0, 0.5 * a0, c3, c4, c5])
+    return (p0, v0, 0.5 * a0, c3, c4, c5)
 
 
 def _poly(c, s):
+    """Value and derivative of the polynomial with ascending coefficients `c` at `s`."""
     p = c[5]
     for k in (4, 3, 2, 1, 0):
         p = p * s + c[k]
@@ -67,58 +76,88 @@ def _poly(c, s):
     return p, dp
 
 
-def _sc(tau):
-    return jnp.sin(tau), jnp.cos(tau)
+def _sincos_small(s):
+    """`(sin s, cos s)` by Taylor polynomials to `s^17` / `s^18`: error below 1e-16 for
+    `|s| <= pi / 4` (a step of at least 4 per half period). No transcendental calls."""
+    s2 = s * s
+    sin = cos = 1.0
+    for k in range(8, 0, -1):
+        sin = 1 - s2 / (2 * k * (2 * k + 1)) * sin
+    for k in range(9, 0, -1):
+        cos = 1 - s2 / ((2 * k - 1) * 2 * k) * cos
+    return s * sin, cos
 
 
-def _rectified_motor_work(osc, taus, nodes):
-    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`."""
+def _node_phases(tau0, steps):
+    """`(sin, cos)` of the drive phase at the `steps + 1` nodes `tau0 + i pi / steps`."""
+    offsets = np.pi / steps * np.arange(steps + 1)
+    s0, c0 = jnp.sin(tau0), jnp.cos(tau0)
+    sd, cd = np.sin(offsets), np.cos(offsets)
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+def _rectified_motor_work(osc, tau0, nodes):
+    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`.
+
+    All intervals are handled at once as arrays of shape `(steps, k)`: the drive phase inside
+    an interval is a rotation of the node's phase by `_sincos_small`, so the root searches and
+    the quadrature evaluate no sines.
+    """
     p, v = nodes[ANGLE], nodes[VELOCITY]
-    a = osc.acceleration(_sc(taus), p, v)
-    h = taus[1] - taus[0]
+    steps = p.shape[0] - 1
+    h = np.pi / steps
+    sin_n, cos_n = _node_phases(tau0, steps)
+    a = osc.acceleration((sin_n, cos_n), p, v)
+    # Per-interval quantities as columns, shape (steps, 1); local times s have shape (steps, k).
+    col = lambda x: x[:, None]  # noqa: E731
+    coeffs = tuple(col(c) for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
+    s_start, c_start = col(sin_n[:-1]), col(cos_n[:-1])
 
-    def interval(t0, p0, v0, a0, p1, v1, a1):
-        c = _hermite5(h, p0, v0, a0, p1, v1, a1)
+    def factors(s):
+        q, dq = _poly(coeffs, s)
+        ss, cs = _sincos_small(s)
+        sc = (s_start * cs + c_start * ss, c_start * cs - s_start * ss)
+        return osc.motor_power_factors(sc, q, dq)
 
-        def factors(s):
-            q, dq = _poly(c, s)
-            return osc.motor_power_factors(_sc(t0 + s), q, dq)
+    ends = osc.motor_power_factors((sin_n, cos_n), p, v)
+    if _B:
+        coeffs, s_start, c_start, ends = jax.lax.optimization_barrier((coeffs, s_start, c_start, ends))
 
-        def power(s):
-            f1, f2 = factors(s)
-            return f1 * f2
+    def root(j):
+        factor = lambda s: factors(s)[j]  # noqa: E731
+        f0, f1 = col(ends[j][:-1]), col(ends[j][1:])
+        crossing = f0 * f1 < 0
+        s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
 
-        def root(factor):
-            f0, f1 = factor(0.0), factor(h)
-            crossing = f0 * f1 < 0
-            s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
+        def newton_step(s):
+            val, slope = jax.jvp(factor, (s,), (jnp.ones_like(s),))
+            s = s - val / jnp.where(slope == 0, 1.0, slope)
+            return jnp.clip(jnp.where(crossing, s, h), 0.0, h)
 
-            def newton_step(s):
-                val, slope = jax.jvp(factor, (s,), (jnp.ones_like(s),))
-                s = s - val / jnp.where(slope == 0, 1.0, slope)
-                return jnp.clip(jnp.where(crossing, s, h), 0.0, h)
+        s = jax.lax.stop_gradient(s)
+        for _ in range(_ROOT_NEWTON - 1):
+            s = jax.lax.stop_gradient(newton_step(s))
+        # One last step with derivatives: the root's derivative by the implicit function
+        # theorem, without differentiating the iterations. (First derivatives of the work
+        # would not need it, since the integrand vanishes at the root; second ones do.)
+        return newton_step(s)
 
-            s = jax.lax.stop_gradient(s)
-            for _ in range(5):
-                s = jax.lax.stop_gradient(newton_step(s))
-            # One last step with derivatives: the root's derivative by the implicit function
-            # theorem, without differentiating the iterations. (First derivatives of the work
-            # would not need it, since the integrand vanishes at the root; second ones do.)
-            return newton_step(s)
-
-        r1 = root(lambda s: factors(s)[0])
-        r2 = root(lambda s: factors(s)[1])
-        lo, hi = jnp.minimum(r1, r2), jnp.maximum(r1, r2)
-
-        def gauss(a, b):
-            mid, half = 0.5 * (a + b), 0.5 * (b - a)
-            vals = jax.vmap(power)(mid + half * _GAUSS_X)
-            return half * jnp.sum(_GAUSS_W * jnp.maximum(vals, 0.0))
-
-        return gauss(0.0, lo) + gauss(lo, hi) + gauss(hi, h)
-
-    pieces = jax.vmap(interval)(taus[:-1], p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:])
-    return jnp.sum(pieces)
+    r1, r2 = root(0), root(1)
+    if _B:
+        r1, r2 = jax.lax.optimization_barrier((r1, r2))
+    lo, hi = jnp.minimum(r1, r2), jnp.maximum(r1, r2)
+    # Gauss-Legendre on [0, lo], [lo, hi], [hi, h]: P keeps one sign on each piece. One node at
+    # a time, so that no temporary is larger than (steps,) per point.
+    total = jnp.zeros_like(lo)
+    for left, right in ((jnp.zeros_like(lo), lo), (lo, hi), (hi, jnp.full_like(hi, h))):
+        mid, half = 0.5 * (left + right), 0.5 * (right - left)
+        for x, w in zip(_GAUSS_X, _GAUSS_W):
+            f1, f2 = factors(mid + half * float(x))
+            total = total + (float(w) * half) * jnp.maximum(f1 * f2, 0.0)
+    # The sum over intervals as explicit adds: XLA:CPU hands a `reduce` fused with this much
+    # elementwise work to a single-threaded library kernel, several times slower.
+    total = total[:, 0]
+    return functools.reduce(operator.add, [total[i] for i in range(steps)])
 
 
 def period_observables(ss, steps):
@@ -137,14 +176,13 @@ def period_observables(ss, steps):
         osc, ss.phase_start, ss.angle_start, steps, observables=True, save_nodes=True
     )
     alpha, beta = first_harmonic(y1)
-    taus = ss.phase_start + jnp.linspace(0.0, jnp.pi, steps + 1)
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),
         phase=jnp.arctan2(beta, alpha),
         work_aero=2 * y1[WORK_AERO],
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * _rectified_motor_work(osc, taus, nodes),
+        work_motor_positive=2 * _rectified_motor_work(osc, ss.phase_start, nodes),
     )
 
 

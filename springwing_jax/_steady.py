@@ -8,18 +8,19 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   at which `p' = 0` and the angle `p0` there, so the state at the start is `(p0, 0)`.
   Integrating from one reversal to the next (`tau0 -> tau0 + pi`) keeps the only non-smooth points
   of the drag `|p'| p'` on step boundaries, so the Runge-Kutta method keeps its full order.
-- Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by Newton with the Jacobian from
-  forward mode through the scan (value and Jacobian in one pass), started from the
-  harmonic-balance (describing function) estimate. It converges quadratically in 3-5
-  iterations. (`optimistix.Newton` does the same job; our own 20-line loop compiles in a third
-  of the time because it traces the integration once per iteration instead of several times.)
+- Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by a quasi-Newton (Broyden) method
+  started from the harmonic-balance (describing function) estimate: the exact Jacobian by
+  forward mode through the scan at the start, rank-one updates after, so that later iterations
+  cost one integration each. It converges superlinearly in about 6 iterations (4-10).
+  (`optimistix` has Newton and Broyden solvers; our own 20-line loop compiles in a third of the
+  time because it traces the integration once per iteration instead of several times.)
 - Non-dimensional points fix the wing amplitude at 1 instead of the drive (spec section 2): the
   drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
   first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
 
 Gradients of anything computed from the result use the implicit function theorem at the
-periodic orbit (a `jax.custom_jvp` rule; reverse mode is its transpose), reusing the Newton
-Jacobian: Newton's iterations are never differentiated.
+periodic orbit (a `jax.custom_jvp` rule; reverse mode is its transpose) with the exact Jacobian
+at the root: the solver's iterations are never differentiated.
 """
 
 import functools
@@ -59,7 +60,7 @@ NOT_CONVERGED = 1
 NON_FINITE = 2
 STATUS_MESSAGES = {
     SUCCESS: "converged",
-    NOT_CONVERGED: "Newton did not converge to the periodicity tolerance",
+    NOT_CONVERGED: "the shooting solve did not converge to the periodicity tolerance",
     NON_FINITE: "non-finite values in the solve",
 }
 
@@ -72,8 +73,8 @@ class SolverConfig(eqx.Module):
     - `steps`: Dormand-Prince 8 steps per half period (static). The default 16 gives relative
       errors of about 1e-8 in efficiency and 1e-10 in phase over `N` in [0.3, 30], `K_hat` in
       [0.2, 5], `gamma` in [0, 0.5]; `tests/test_convergence.py` shows the order study.
-    - `rtol`, `atol`: Newton tolerances on the shooting unknowns.
-    - `max_newton`: Newton iteration cap (static).
+    - `rtol`, `atol`: step tolerances of the (quasi-)Newton solve on the shooting unknowns.
+    - `max_newton`: iteration cap of that solve (static).
     - `residual_tol`: a point is flagged as not converged when the periodicity residual
       (max-norm, canonical units) exceeds this.
     """
@@ -105,7 +106,7 @@ class SteadyState(eqx.Module):
     - `angle_start`: wing angle `p0` there (canonical units; positive or negative).
     - `status`: `SUCCESS`, `NOT_CONVERGED` or `NON_FINITE`.
     - `residual`: max-norm of the half-period periodicity residual.
-    - `newton_steps`: iterations used.
+    - `newton_steps`: quasi-Newton iterations used (after the initial Jacobian).
     """
 
     oscillator: CanonicalOscillator
@@ -174,39 +175,51 @@ def _residual(osc, x, steps, solve_drive):
     return jnp.stack(r)
 
 
-def _newton(fn, x0, config):
-    """Newton's method with the Jacobian by forward mode, value and Jacobian in one pass.
+def _broyden(fn, x0, config):
+    """Quasi-Newton root of `fn`: the exact Jacobian (forward mode, value and Jacobian in one
+    pass) at the start, then Broyden's rank-one updates of its inverse.
 
-    Stops when the Newton step is below `atol + rtol |x|` (componentwise), or after
-    `max_newton` iterations. Returns the root, the Jacobian at the last iterate, and
-    `(residual, iterations, step_converged)` with `residual` the max-norm residual there.
+    Every iteration after the first costs one residual evaluation, where Newton's costs a
+    residual and a Jacobian (8x as much for three unknowns). From the harmonic-balance start
+    it takes about 6 iterations where Newton takes 4, and the solve is 2.5x faster (measured
+    in `benchmarks/`). Stops when the step is below `atol + rtol |x|` (componentwise), or after
+    `max_newton` iterations.
+
+    **Returns:** the root, the initial Jacobian, and `(residual, iterations, step_converged)`
+    with `residual` the max-norm residual at the returned root.
     """
 
     def with_aux(z):
         r = fn(z)
         return r, r
 
+    jac0, r0 = jax.jacfwd(with_aux, has_aux=True)(x0)
+    inv0 = jnp.linalg.inv(jac0)
+
     def cond(carry):
-        return (carry[1] < config.max_newton) & ~carry[4]
+        return (carry[2] < config.max_newton) & ~carry[4]
 
     def body(carry):
-        x, i, _, _, _ = carry
-        jac, r = jax.jacfwd(with_aux, has_aux=True)(x)
-        dx = jnp.linalg.solve(jac, r)
+        x, r, i, inv, _ = carry
+        dx = -inv @ r
+        x1 = x + dx
+        r1 = fn(x1)
+        # "Good" Broyden update of the inverse (Sherman-Morrison form).
+        u = inv @ (r1 - r)
+        denom = dx @ u
+        inv = inv + jnp.outer(dx - u, dx @ inv) / jnp.where(denom == 0, 1.0, denom)
         done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(x))
-        return x - dx, i + 1, jnp.max(jnp.abs(r)), jac, done
+        return x1, r1, i + 1, inv, done
 
-    n = x0.shape[0]
-    init = (x0, jnp.array(0), jnp.array(jnp.inf, dtype=x0.dtype),
-            jnp.eye(n, dtype=x0.dtype), jnp.array(False))
-    x, iters, res, jac, done = jax.lax.while_loop(cond, body, init)
-    return x, jac, (res, iters, done)
+    init = (x0, r0, jnp.array(0), inv0, jnp.array(False))
+    x, r, iters, _, done = jax.lax.while_loop(cond, body, init)
+    return x, jac0, (jnp.max(jnp.abs(r)), iters, done)
 
 
 def _shoot_impl(osc, config, solve_drive):
     tau0, p0, drive = _harmonic_balance(osc, solve_drive)
     x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
-    return _newton(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
+    return _broyden(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
@@ -219,12 +232,14 @@ def _shoot(osc, config, solve_drive):
 def _shoot_jvp(config, solve_drive, primals, tangents):
     """Implicit function theorem at the orbit: `dx = -J^-1 (dr/dosc) dosc`.
 
-    `J` is the Jacobian of Newton's last iteration, so the derivative costs one extra
-    tangent through the half period (and, in reverse mode, its transpose); Newton's iterations
-    are never differentiated.
+    `J` is the exact Jacobian of the residual at the root (one forward-mode pass; Broyden's
+    approximation is not used for derivatives), so the derivative costs that and one extra
+    tangent through the half period (and, in reverse mode, its transpose); the solver's
+    iterations are never differentiated.
     """
     (osc,), (dosc,) = primals, tangents
-    x, jac, aux = _shoot_impl(osc, config, solve_drive)
+    x, _, aux = _shoot_impl(osc, config, solve_drive)
+    jac = jax.jacfwd(lambda z: _residual(osc, z, config.steps, solve_drive))(x)
     _, dr = jax.jvp(lambda o: _residual(o, x, config.steps, solve_drive), (osc,), (dosc,))
     dx = -jnp.linalg.solve(jac, dr)
     zeros = jax.tree.map(_zero_tangent, aux)
