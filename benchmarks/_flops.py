@@ -7,12 +7,14 @@ therefore compiles the engine's own code with its Runge-Kutta `scan`s unrolled b
 difference is the flops of one Runge-Kutta step of every scan, which is then multiplied by the
 real step count:
 
-- the whole point solve (harmonic balance, ONE Newton iteration, i.e. the while body counted
-  once, and the observables pass): `whole = W1 + (steps - 1) (W2 - W1)`;
-- one Newton iteration alone (the residual with its forward-mode Jacobian, the 3x3 solve),
-  through the private `springwing_jax._steady._residual`: `iter = I1 + (steps - 1) (I2 - I1)`.
+- the whole point solve (harmonic balance, the initial forward-mode Jacobian, ONE Broyden
+  iteration, i.e. the while body counted once, and the observables pass):
+  `whole = W1 + (steps - 1) (W2 - W1)`;
+- one Broyden iteration alone: one residual evaluation (a half-period integration of the
+  shooting states), through the private `springwing_jax._steady._residual`:
+  `iter = I1 + (steps - 1) (I2 - I1)`. The rank-one update (about 40 flops) is left out.
 
-FLOPs/point = whole + (iterations - 1) x iter. "Useful" uses the mean Newton count of the
+FLOPs/point = whole + (iterations - 1) x iter. "Useful" uses the mean iteration count of the
 workload's points; "executed" the batch maximum, since `vmap` of a `while_loop` runs every point
 of a batch for as many iterations as its slowest point. Transcendentals (sin, cos) are counted
 separately by XLA and are not in the flops. A full unroll (`unroll=True`) would avoid the
@@ -62,15 +64,7 @@ def loop_counting_check():
 
 
 def _iteration(model, x, config):
-    osc = model.canonical()
-    solve_drive = model.solve_drive
-
-    def with_aux(z):
-        r = _steady._residual(osc, z, config.steps, solve_drive)
-        return r, r
-
-    jac, r = jax.jacfwd(with_aux, has_aux=True)(x)
-    return x - jnp.linalg.solve(jac, r)
+    return _steady._residual(model.canonical(), x, config.steps, model.solve_drive)
 
 
 def _pieces(small, x, config, unroll, compiled):

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 # Layout of the integrated state (a tuple of scalars: under `vmap` each is one contiguous
-# vector). The shooting Newton integrates only the first `SHOOTING_SIZE` states; the observables
+# vector). The shooting solve integrates only the first `SHOOTING_SIZE` states; the observables
 # pass integrates all `STATE_SIZE`.
 ANGLE, VELOCITY, FOURIER_SIN, FOURIER_COS, WORK_AERO, WORK_MOTOR, WORK_STRUCT = range(7)
 SHOOTING_SIZE = 4

@@ -1,6 +1,6 @@
 """Fixed-step explicit Runge-Kutta integration as a `jax.lax.scan`.
 
-Why not `diffrax.diffeqsolve` on the hot path: the shooting Newton differentiates the one-period
+Why not `diffrax.diffeqsolve` on the hot path: the shooting solve differentiates the one-period
 flow in forward mode (its Jacobian) and the gradients of observables need reverse mode through
 the same flow. `diffeqsolve`'s checkpointed while-loop supports only reverse mode, its
 `ForwardMode` only forward mode, while a fixed-length `scan` supports both; for a system this

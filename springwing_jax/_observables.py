@@ -10,9 +10,6 @@ smooth piece. This keeps the efficiency accurate to the integrator's order inste
 or second order that a quadrature across the kinks would give.
 """
 
-import functools
-import operator
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -26,8 +23,6 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
 # linear-interpolation start: 1e-3 -> 1e-6 -> 1e-12 of the step; the work's error is the
 # square of the root's).
 _ROOT_NEWTON = 4
-import os
-_B = os.environ.get('B') == '1'
 
 
 class PeriodObservables(eqx.Module):
@@ -81,10 +76,11 @@ def _sincos_small(s):
     `|s| <= pi / 4` (a step of at least 4 per half period). No transcendental calls."""
     s2 = s * s
     sin = cos = 1.0
+    # Multiplications by reciprocals: a division costs some 30 multiplications on a CPU.
     for k in range(8, 0, -1):
-        sin = 1 - s2 / (2 * k * (2 * k + 1)) * sin
+        sin = 1 - (1.0 / (2 * k * (2 * k + 1))) * s2 * sin
     for k in range(9, 0, -1):
-        cos = 1 - s2 / ((2 * k - 1) * 2 * k) * cos
+        cos = 1 - (1.0 / ((2 * k - 1) * 2 * k)) * s2 * cos
     return s * sin, cos
 
 
@@ -96,22 +92,19 @@ def _node_phases(tau0, steps):
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
-def _rectified_motor_work(osc, tau0, nodes):
-    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`.
+def _interpolant(osc, tau0, nodes):
+    """The two motor-power factors on the quintic Hermite interpolant of every RK interval.
 
-    All intervals are handled at once as arrays of shape `(steps, k)`: the drive phase inside
-    an interval is a rotation of the node's phase by `_sincos_small`, so the root searches and
-    the quadrature evaluate no sines.
+    **Returns:** `(factors, at_nodes)`: `factors(s)` gives the factors at local times `s` of
+    shape `(steps, k)` (one row per interval); `at_nodes` are their values at the nodes.
     """
     p, v = nodes[ANGLE], nodes[VELOCITY]
     steps = p.shape[0] - 1
     h = np.pi / steps
     sin_n, cos_n = _node_phases(tau0, steps)
     a = osc.acceleration((sin_n, cos_n), p, v)
-    # Per-interval quantities as columns, shape (steps, 1); local times s have shape (steps, k).
-    col = lambda x: x[:, None]  # noqa: E731
-    coeffs = tuple(col(c) for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
-    s_start, c_start = col(sin_n[:-1]), col(cos_n[:-1])
+    coeffs = tuple(c[:, None] for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
+    s_start, c_start = sin_n[:-1, None], cos_n[:-1, None]
 
     def factors(s):
         q, dq = _poly(coeffs, s)
@@ -119,13 +112,17 @@ def _rectified_motor_work(osc, tau0, nodes):
         sc = (s_start * cs + c_start * ss, c_start * cs - s_start * ss)
         return osc.motor_power_factors(sc, q, dq)
 
-    ends = osc.motor_power_factors((sin_n, cos_n), p, v)
-    if _B:
-        coeffs, s_start, c_start, ends = jax.lax.optimization_barrier((coeffs, s_start, c_start, ends))
+    return factors, osc.motor_power_factors((sin_n, cos_n), p, v)
+
+
+def _split_points(factors, at_nodes, h):
+    """`lo <= hi` (shape `(steps, 1)`): the sign changes of the two factors in each interval
+    (`h` where a factor keeps its sign), so that `P` keeps one sign on each of `[0, lo]`,
+    `[lo, hi]`, `[hi, h]`. Newton on the interpolant from linear interpolation."""
 
     def root(j):
         factor = lambda s: factors(s)[j]  # noqa: E731
-        f0, f1 = col(ends[j][:-1]), col(ends[j][1:])
+        f0, f1 = at_nodes[j][:-1, None], at_nodes[j][1:, None]
         crossing = f0 * f1 < 0
         s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
 
@@ -138,26 +135,85 @@ def _rectified_motor_work(osc, tau0, nodes):
         for _ in range(_ROOT_NEWTON - 1):
             s = jax.lax.stop_gradient(newton_step(s))
         # One last step with derivatives: the root's derivative by the implicit function
-        # theorem, without differentiating the iterations. (First derivatives of the work
-        # would not need it, since the integrand vanishes at the root; second ones do.)
+        # theorem, without differentiating the iterations (second derivatives of the work
+        # need it; see `_rectified_jvp`).
         return newton_step(s)
 
     r1, r2 = root(0), root(1)
-    if _B:
-        r1, r2 = jax.lax.optimization_barrier((r1, r2))
-    lo, hi = jnp.minimum(r1, r2), jnp.maximum(r1, r2)
-    # Gauss-Legendre on [0, lo], [lo, hi], [hi, h]: P keeps one sign on each piece. One node at
-    # a time, so that no temporary is larger than (steps,) per point.
-    total = jnp.zeros_like(lo)
+    return jnp.minimum(r1, r2), jnp.maximum(r1, r2)
+
+
+def _gauss_nodes(lo, hi, h):
+    """`(s, weight)` pairs of Gauss-Legendre on `[0, lo]`, `[lo, hi]`, `[hi, h]`."""
+    out = []
     for left, right in ((jnp.zeros_like(lo), lo), (lo, hi), (hi, jnp.full_like(hi, h))):
         mid, half = 0.5 * (left + right), 0.5 * (right - left)
-        for x, w in zip(_GAUSS_X, _GAUSS_W):
-            f1, f2 = factors(mid + half * float(x))
-            total = total + (float(w) * half) * jnp.maximum(f1 * f2, 0.0)
-    # The sum over intervals as explicit adds: XLA:CPU hands a `reduce` fused with this much
-    # elementwise work to a single-threaded library kernel, several times slower.
-    total = total[:, 0]
-    return functools.reduce(operator.add, [total[i] for i in range(steps)])
+        out += [(mid + half * float(x), float(w) * half) for x, w in zip(_GAUSS_X, _GAUSS_W)]
+    return out
+
+
+def _sum_rows(total):
+    """Sum of a `(steps, 1)` column as explicit adds: XLA:CPU hands a `reduce` fused with this
+    much elementwise work to a single-threaded library kernel, several times slower."""
+    out = total[0, 0]
+    for i in range(1, total.shape[0]):
+        out = out + total[i, 0]
+    return out
+
+
+@jax.custom_jvp
+def _rectified_motor_work(osc, tau0, nodes):
+    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`.
+
+    Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
+    interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
+    quadrature evaluate no sines, and the 15 quadrature nodes are unrolled so that no temporary
+    is larger than one value per interval.
+    """
+    h = np.pi / (nodes[ANGLE].shape[0] - 1)
+    factors, at_nodes = _interpolant(osc, tau0, nodes)
+    lo, hi = _split_points(factors, at_nodes, h)
+    total = jnp.zeros_like(lo)
+    for s, w in _gauss_nodes(lo, hi, h):
+        f1, f2 = factors(s)
+        total = total + w * jnp.maximum(f1 * f2, 0.0)
+    return _sum_rows(total)
+
+
+@_rectified_motor_work.defjvp
+def _rectified_jvp(primals, tangents):
+    """`d W+ = integral over {P > 0} of dP` (Leibniz: `max(P, 0)` vanishes at the moving split
+    points, so they add no boundary term), by the same pieces and Gauss nodes.
+
+    The primal is `_rectified_motor_work` itself, so a second derivative applies this rule again;
+    the tangent is a `lax.scan` over the quadrature nodes, which keeps the twice-differentiated
+    program (Hessians) small. Its nodes move with the split points, which carry their
+    derivatives: those give the second derivative's boundary terms.
+    """
+    out = _rectified_motor_work(*primals)
+    h = np.pi / (primals[2][ANGLE].shape[0] - 1)
+    lo, hi = _split_points(*_interpolant(*primals), h)
+    one_hot = np.array([[0, 0, 1, 0, 0], [1, 0, 0, 1, 0], [0, 1, 0, 0, 1]], dtype=float)
+    xs = (jnp.asarray(np.repeat(one_hot, len(_GAUSS_X), axis=0)),
+          jnp.asarray(np.tile(_GAUSS_X, 3)), jnp.asarray(np.tile(_GAUSS_W, 3)))
+
+    def power_at(s):
+        def power(*args):
+            f1, f2 = _interpolant(*args)[0](s)
+            return f1 * f2
+
+        return power
+
+    def node(total, x):
+        e, xg, wg = x  # piece ends as one-hot combinations of (lo, hi, h): no dynamic indexing
+        left = e[0] * lo + e[1] * hi
+        right = e[2] * lo + e[3] * hi + e[4] * h
+        mid, half = 0.5 * (left + right), 0.5 * (right - left)
+        value, dvalue = jax.jvp(power_at(mid + half * xg), primals, tangents)
+        return total + (wg * half) * jnp.where(value > 0, dvalue, 0.0), None
+
+    total, _ = jax.lax.scan(node, jnp.zeros_like(lo), xs)
+    return out, _sum_rows(total)
 
 
 def period_observables(ss, steps):

@@ -238,7 +238,11 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
     iterations are never differentiated.
     """
     (osc,), (dosc,) = primals, tangents
-    x, _, aux = _shoot_impl(osc, config, solve_drive)
+    # `_shoot` itself, not its implementation: differentiating this rule again (Hessians)
+    # applies the same rule to `x` instead of differentiating the solver's iterations.
+    x, aux = _shoot(osc, config, solve_drive)
+    # The Jacobian must not depend on the tangent (reverse mode transposes the solve in `dr`
+    # only), hence its own forward-mode pass.
     jac = jax.jacfwd(lambda z: _residual(osc, z, config.steps, solve_drive))(x)
     _, dr = jax.jvp(lambda o: _residual(o, x, config.steps, solve_drive), (osc,), (dosc,))
     dx = -jnp.linalg.solve(jac, dr)

@@ -34,7 +34,7 @@ VARIABLES = {
     "energy_residual": ("1", "(W_motor_net - W_aero - W_struct) / W_motor_net"),
     "converged": ("1", "steady-state solve converged"),
     "residual": ("1", "periodicity residual of the shooting solve (canonical units)"),
-    "newton_steps": ("1", "Newton iterations used"),
+    "newton_steps": ("1", "quasi-Newton (Broyden) iterations of the shooting solve"),
 }
 
 
