@@ -92,11 +92,12 @@ def _node_phases(tau0, steps):
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
-def _interpolant(osc, tau0, nodes):
-    """The two motor-power factors on the quintic Hermite interpolant of every RK interval.
+def _interval_parameters(osc, tau0, nodes):
+    """Everything the rectified-work integrand of each RK interval depends on, as arrays of
+    shape `(steps, 1)` per point: the quintic Hermite coefficients of the angle, the drive
+    phase `(sin, cos)` at the interval start, and the oscillator's fields (broadcast).
 
-    **Returns:** `(factors, at_nodes)`: `factors(s)` gives the factors at local times `s` of
-    shape `(steps, k)` (one row per interval); `at_nodes` are their values at the nodes.
+    **Returns:** `(params, at_nodes)`, `at_nodes` the two power factors at the nodes.
     """
     p, v = nodes[ANGLE], nodes[VELOCITY]
     steps = p.shape[0] - 1
@@ -104,24 +105,27 @@ def _interpolant(osc, tau0, nodes):
     sin_n, cos_n = _node_phases(tau0, steps)
     a = osc.acceleration((sin_n, cos_n), p, v)
     coeffs = tuple(c[:, None] for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
-    s_start, c_start = sin_n[:-1, None], cos_n[:-1, None]
-
-    def factors(s):
-        q, dq = _poly(coeffs, s)
-        ss, cs = _sincos_small(s)
-        sc = (s_start * cs + c_start * ss, c_start * cs - s_start * ss)
-        return osc.motor_power_factors(sc, q, dq)
-
-    return factors, osc.motor_power_factors((sin_n, cos_n), p, v)
+    local = jax.tree.map(lambda x: jnp.broadcast_to(x, (steps, 1)), osc)
+    params = (coeffs, sin_n[:-1, None], cos_n[:-1, None], local)
+    return params, osc.motor_power_factors((sin_n, cos_n), p, v)
 
 
-def _split_points(factors, at_nodes, h):
+def _factors(params, s):
+    """The two motor-power factors at local times `s` (shape `(steps, k)`) of every interval."""
+    coeffs, s_start, c_start, osc = params
+    q, dq = _poly(coeffs, s)
+    ss, cs = _sincos_small(s)
+    sc = (s_start * cs + c_start * ss, c_start * cs - s_start * ss)
+    return osc.motor_power_factors(sc, q, dq)
+
+
+def _split_points(params, at_nodes, h):
     """`lo <= hi` (shape `(steps, 1)`): the sign changes of the two factors in each interval
     (`h` where a factor keeps its sign), so that `P` keeps one sign on each of `[0, lo]`,
     `[lo, hi]`, `[hi, h]`. Newton on the interpolant from linear interpolation."""
 
     def root(j):
-        factor = lambda s: factors(s)[j]  # noqa: E731
+        factor = lambda s: _factors(params, s)[j]  # noqa: E731
         f0, f1 = at_nodes[j][:-1, None], at_nodes[j][1:, None]
         crossing = f0 * f1 < 0
         s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
@@ -171,11 +175,11 @@ def _rectified_motor_work(osc, tau0, nodes):
     is larger than one value per interval.
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
-    factors, at_nodes = _interpolant(osc, tau0, nodes)
-    lo, hi = _split_points(factors, at_nodes, h)
+    params, at_nodes = _interval_parameters(osc, tau0, nodes)
+    lo, hi = _split_points(params, at_nodes, h)
     total = jnp.zeros_like(lo)
     for s, w in _gauss_nodes(lo, hi, h):
-        f1, f2 = factors(s)
+        f1, f2 = _factors(params, s)
         total = total + w * jnp.maximum(f1 * f2, 0.0)
     return _sum_rows(total)
 
@@ -183,37 +187,44 @@ def _rectified_motor_work(osc, tau0, nodes):
 @_rectified_motor_work.defjvp
 def _rectified_jvp(primals, tangents):
     """`d W+ = integral over {P > 0} of dP` (Leibniz: `max(P, 0)` vanishes at the moving split
-    points, so they add no boundary term), by the same pieces and Gauss nodes.
+    points, so they add no boundary term), as `sum_k S_k d theta_k` over the per-interval
+    parameters `theta` (`_interval_parameters`), with the sensitivities
+    `S_k = integral over {P > 0} of dP / d theta_k` computed by the same pieces and Gauss nodes.
 
-    The primal is `_rectified_motor_work` itself, so a second derivative applies this rule again;
-    the tangent is a `lax.scan` over the quadrature nodes, which keeps the twice-differentiated
-    program (Hessians) small. Its nodes move with the split points, which carry their
-    derivatives: those give the second derivative's boundary terms.
+    `S` depends on the primal only, so the tangent is a dot product: cheap to transpose (reverse
+    mode) and with no reduction inside a loop. `S` is a `lax.scan` over the quadrature nodes,
+    which keeps the twice-differentiated program (Hessians) small; its nodes move with the split
+    points, whose derivatives give the second derivative's boundary terms. The primal is
+    `_rectified_motor_work` itself, so a second derivative applies this rule again.
     """
     out = _rectified_motor_work(*primals)
     h = np.pi / (primals[2][ANGLE].shape[0] - 1)
-    lo, hi = _split_points(*_interpolant(*primals), h)
+    params, at_nodes = _interval_parameters(*primals)
+    _, dparams = jax.jvp(lambda *a: _interval_parameters(*a)[0], primals, tangents)
+    lo, hi = _split_points(params, at_nodes, h)
     one_hot = np.array([[0, 0, 1, 0, 0], [1, 0, 0, 1, 0], [0, 1, 0, 0, 1]], dtype=float)
     xs = (jnp.asarray(np.repeat(one_hot, len(_GAUSS_X), axis=0)),
           jnp.asarray(np.tile(_GAUSS_X, 3)), jnp.asarray(np.tile(_GAUSS_W, 3)))
 
-    def power_at(s):
-        def power(*args):
-            f1, f2 = _interpolant(*args)[0](s)
-            return f1 * f2
+    def power(theta, s):
+        f1, f2 = _factors(theta, s)
+        return f1 * f2
 
-        return power
-
-    def node(total, x):
+    def node(sens, x):
         e, xg, wg = x  # piece ends as one-hot combinations of (lo, hi, h): no dynamic indexing
         left = e[0] * lo + e[1] * hi
         right = e[2] * lo + e[3] * hi + e[4] * h
         mid, half = 0.5 * (left + right), 0.5 * (right - left)
-        value, dvalue = jax.jvp(power_at(mid + half * xg), primals, tangents)
-        return total + (wg * half) * jnp.where(value > 0, dvalue, 0.0), None
+        value, pullback = jax.vjp(lambda th: power(th, mid + half * xg), params)
+        # Every interval's power depends on its own row of `params` only: one pullback gives
+        # all the elementwise derivatives.
+        (grads,) = pullback((wg * half) * (value > 0).astype(value.dtype))
+        return jax.tree.map(jnp.add, sens, grads), None
 
-    total, _ = jax.lax.scan(node, jnp.zeros_like(lo), xs)
-    return out, _sum_rows(total)
+    zeros = jax.tree.map(jnp.zeros_like, params)
+    sens, _ = jax.lax.scan(node, zeros, xs)
+    rows = sum(jax.tree.leaves(jax.tree.map(jnp.multiply, sens, dparams)))
+    return out, _sum_rows(rows)
 
 
 def period_observables(ss, steps):
