@@ -2,9 +2,9 @@
 
 JAX's persistent compilation cache skips XLA compilation on a second run, but tracing the solver
 in Python still costs a second or more. `exported_point` stores the traced function itself
-(`jax.export`, StableHLO) beside the compilation cache, keyed by model, form, solver settings and
-the versions of the package and of JAX, so a later process only deserialises it. Any problem with
-the stored file falls back to tracing (and rewrites it).
+(`jax.export`, StableHLO) beside the compilation cache, keyed by model, form, solver settings,
+the versions of the package and of JAX and a hash of the package's sources, so a later process
+only deserialises it. Any problem with the stored file falls back to tracing (and rewrites it).
 """
 
 from pathlib import Path
@@ -31,6 +31,19 @@ def _flat_point(model, form, config):
     return jax.jit(run), len(names)
 
 
+def _source_hash():
+    """Hash of the package's Python sources: an edited engine (an editable install, a
+    development checkout) never reuses a function traced from older code."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    root = Path(__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     """A function `values (dict, user units) -> dict of floats` for one system kind.
 
@@ -43,7 +56,7 @@ def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     if cache_dir is not None:
         key = "-".join(str(p) for p in (
             "point", model, form, config.steps, config.rtol, config.atol, config.max_newton,
-            config.residual_tol, __version__, jax.__version__))
+            config.residual_tol, __version__, _source_hash(), jax.__version__))
         path = Path(cache_dir) / f"{key}.jaxexport"
         try:
             call = jax.export.deserialize(path.read_bytes()).call

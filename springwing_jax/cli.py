@@ -405,5 +405,25 @@ def main(argv=None):
         sys.exit(130)
 
 
+def run():
+    """The `springwing` console script: `main`, then exit WITHOUT interpreter teardown.
+
+    Tearing down JAX's runtime (thread pools, compiled executables) costs about 0.3 s at every
+    exit, a tenth of a cold `springwing point`. Every command has finished its work and closed
+    its files (and any dask cluster) when `main` returns, so the process flushes its streams
+    and ends with `os._exit`. In-process callers (tests, notebooks) use `main`, which returns.
+    """
+    code = 0
+    try:
+        main()
+    except SystemExit as exit_:
+        code = exit_.code if isinstance(exit_.code, int) else (0 if exit_.code is None else 1)
+        if isinstance(exit_.code, str):
+            print(exit_.code, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    run()
