@@ -86,7 +86,10 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
         y_next = rk_step(rates, phase, stage_rot, y, h, tableau)
         return y_next, (y_next if save_nodes else None)
 
-    y1, ys = jax.lax.scan(body, y0, xs)
+    # Reverse mode recomputes each step from its start state instead of storing every stage:
+    # on a CPU the stored stages' memory traffic costs more than the flops (a W4 gradient went
+    # from 46 to 27 us per point). Forward mode (the shooting Jacobian) is unaffected.
+    y1, ys = jax.lax.scan(jax.checkpoint(body), y0, xs)
     if save_nodes:
         return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0, ys))
     return y1

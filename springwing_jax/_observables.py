@@ -18,7 +18,9 @@ import numpy as np
 from ._canonical import ANGLE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
 from ._steady import first_harmonic, half_period
 
-_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
+# Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
+# < 2e-12 against 5 at the default 16 steps (3 points: up to 5e-9), on W1 and W2 points.
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
 # Newton steps per root of a power factor on an interval's interpolant (quadratic from a
 # linear-interpolation start: 1e-3 -> 1e-6 -> 1e-12 of the step; the work's error is the
 # square of the root's).
