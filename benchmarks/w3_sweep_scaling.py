@@ -8,11 +8,11 @@ with psutil. The compilation cache is a temporary folder (`SPRINGWING_CACHE_DIR`
 smallest sweep compiles into it (reported as the cold run), and every size is then timed with the
 cache warm, as a user's second sweep would run.
 
-If the non-dimensional sweep fails (at the time of writing `springwing sweep` cannot write a
-non-dimensional grid: its output variables `weis_fogh` and `reduced_stiffness` collide with the
-grid's coordinates of the same names in xarray), the failure is recorded and the scaling is
-measured on dimensional series grids of the same sizes instead (the W1 box: inertia x stiffness
-x motor amplitude x frequency), which run the same chunked `jit(vmap(solve_point))` path.
+If the non-dimensional sweep fails (an earlier version could not write a non-dimensional grid:
+its output variables `weis_fogh` and `reduced_stiffness` collided with the grid's coordinates of
+the same names), the failure is recorded and the scaling is measured on dimensional series grids
+of the same sizes instead (the W1 box: inertia x stiffness x motor amplitude x frequency), which
+run the same chunked `jit(vmap(solve_point))` path.
 
 Targets: 1e6 points end to end in < 60 s; peak memory < 2 GiB and flat in the grid size.
 """

@@ -86,6 +86,10 @@ def _sincos_small(s):
     return s * sin, cos
 
 
+def _sc(tau):
+    return jnp.sin(tau), jnp.cos(tau)
+
+
 def _node_phases(tau0, steps):
     """`(sin, cos)` of the drive phase at the `steps + 1` nodes `tau0 + i pi / steps`."""
     offsets = np.pi / steps * np.arange(steps + 1)

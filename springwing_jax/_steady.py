@@ -12,8 +12,9 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   started from the harmonic-balance (describing function) estimate: the exact Jacobian by
   forward mode through the scan at the start, rank-one updates after, so that later iterations
   cost one integration each. It converges superlinearly in about 6 iterations (4-10).
-  (`optimistix` has Newton and Broyden solvers; our own 20-line loop compiles in a third of the
-  time because it traces the integration once per iteration instead of several times.)
+  (`optimistix` has Newton and Broyden solvers. A hand-written loop is kept because it traces
+  the integration once per iteration: with `optimistix.Newton` the earlier Newton engine
+  compiled 3x slower; not re-measured for Broyden.)
 - Non-dimensional points fix the wing amplitude at 1 instead of the drive (spec section 2): the
   drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
   first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
@@ -181,9 +182,9 @@ def _broyden(fn, x0, config):
 
     Every iteration after the first costs one residual evaluation, where Newton's costs a
     residual and a Jacobian (8x as much for three unknowns). From the harmonic-balance start
-    it takes about 6 iterations where Newton takes 4, and the solve is 2.5x faster (measured
-    in `benchmarks/`). Stops when the step is below `atol + rtol |x|` (componentwise), or after
-    `max_newton` iterations.
+    it takes about 6 iterations where Newton takes 4, and the solve is about 2.5x faster
+    (`benchmarks/README.md`, "What changed in the engine"). Stops when the step is below
+    `atol + rtol |x|` (componentwise), or after `max_newton` iterations.
 
     **Returns:** the root, the initial Jacobian, and `(residual, iterations, step_converged)`
     with `residual` the max-norm residual at the returned root.
