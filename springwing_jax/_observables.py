@@ -177,7 +177,7 @@ def _rectified_motor_work(osc, tau0, nodes):
 
     Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
     interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
-    quadrature evaluate no sines, and the 15 quadrature nodes are unrolled so that no temporary
+    quadrature evaluate no sines, and the 3 x 4 quadrature nodes are unrolled so that no temporary
     is larger than one value per interval.
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
