@@ -13,12 +13,45 @@ cluster = SLURMCluster(cores=2, memory="8GB", walltime="01:00:00")
 cluster.scale(jobs=10)
 print(cluster.scheduler_address)   # springwing sweep FILE --out OUT --scheduler ADDRESS
 ```
+
+When the client process has a JAX persistent compilation cache (the CLI always sets one), every
+worker is pointed at the same folder as it starts (a worker plugin), so workers reuse each
+other's and earlier runs' compilations instead of each compiling the chunk function afresh.
+On a cluster the folder must be on a shared file system to be shared; otherwise each node
+keeps its own.
 """
 
 import hashlib
 import json
+from pathlib import Path
 
 from ._run import solve_chunk
+
+
+def _cache_plugin():
+    """A worker plugin that sets the client's compilation cache on each worker, or None."""
+    import jax
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    path = jax.config.jax_compilation_cache_dir
+    if not path:
+        return None
+
+    class CompilationCache(WorkerPlugin):
+        name = "springwing-compilation-cache"
+
+        def setup(self, worker):
+            import jax
+
+            try:
+                Path(path).mkdir(parents=True, exist_ok=True)
+            except OSError:
+                return  # an unwritable folder on this node: compile without a cache
+            jax.config.update("jax_compilation_cache_dir", path)
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+            jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+    return CompilationCache()
 
 
 def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=None):
@@ -31,6 +64,9 @@ def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=
         client = Client(cluster)
     else:
         client = Client(scheduler)
+    plugin = _cache_plugin()
+    if plugin is not None:
+        client.register_plugin(plugin)
     # Keys unique to this sweep: a shared scheduler must never hand one sweep another's chunk.
     tag = hashlib.sha1(json.dumps(spec.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
     try:
