@@ -122,20 +122,9 @@ def format_targets(targets, quick=False):
 
 
 def _quick_cache():
-    import os
+    from springwing_jax._cache import use_compilation_cache, user_cache_dir
 
-    import jax
-
-    path = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / (
-        "springwing-jax-benchmarks")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return str(path)
+    return use_compilation_cache(user_cache_dir("springwing-jax-benchmarks"))
 
 
 def main(argv=None):

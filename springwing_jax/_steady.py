@@ -186,8 +186,9 @@ def _broyden(fn, x0, config):
     (`benchmarks/README.md`, "What changed in the engine"). Stops when the step is below
     `atol + rtol |x|` (componentwise), or after `max_newton` iterations.
 
-    **Returns:** the root, the initial Jacobian, and `(residual, iterations, step_converged)`
-    with `residual` the max-norm residual at the returned root.
+    **Returns:** the root and `(residual, iterations, step_converged)`, `residual` the
+    max-norm residual at the returned root. (Derivatives need the Jacobian at the root, which
+    `_shoot_jvp` computes; Broyden's approximation is not it.)
     """
 
     def with_aux(z):
@@ -214,19 +215,15 @@ def _broyden(fn, x0, config):
 
     init = (x0, r0, jnp.array(0), inv0, jnp.array(False))
     x, r, iters, _, done = jax.lax.while_loop(cond, body, init)
-    return x, jac0, (jnp.max(jnp.abs(r)), iters, done)
-
-
-def _shoot_impl(osc, config, solve_drive):
-    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
-    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
-    return _broyden(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
+    return x, (jnp.max(jnp.abs(r)), iters, done)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
 def _shoot(osc, config, solve_drive):
-    x, _, aux = _shoot_impl(osc, config, solve_drive)
-    return x, aux
+    """Shooting unknowns of the orbit, from the harmonic-balance start; `(x, aux)`."""
+    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
+    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
+    return _broyden(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
 
 
 @_shoot.defjvp
@@ -239,8 +236,8 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
     iterations are never differentiated.
     """
     (osc,), (dosc,) = primals, tangents
-    # `_shoot` itself, not its implementation: differentiating this rule again (Hessians)
-    # applies the same rule to `x` instead of differentiating the solver's iterations.
+    # `_shoot` itself: differentiating this rule again (Hessians) applies the same rule to `x`
+    # instead of differentiating the solver's iterations.
     x, aux = _shoot(osc, config, solve_drive)
     # The Jacobian must not depend on the tangent (reverse mode transposes the solve in `dr`
     # only), hence its own forward-mode pass.

@@ -37,19 +37,9 @@ class UserError(Exception):
 
 def _enable_compilation_cache():
     """Persist XLA compilations across runs so a second cold start skips compiling."""
-    import jax
+    from ._cache import use_compilation_cache, user_cache_dir
 
-    cache = os.environ.get("SPRINGWING_CACHE_DIR") or str(
-        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "springwing-jax"
-    )
-    try:
-        Path(cache).mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return cache
+    return use_compilation_cache(os.environ.get("SPRINGWING_CACHE_DIR") or user_cache_dir())
 
 
 def _to_json(obj):

@@ -23,7 +23,6 @@ keeps its own.
 
 import hashlib
 import json
-from pathlib import Path
 
 from ._run import solve_chunk
 
@@ -41,15 +40,9 @@ def _cache_plugin():
         name = "springwing-compilation-cache"
 
         def setup(self, worker):
-            import jax
+            from springwing_jax._cache import use_compilation_cache
 
-            try:
-                Path(path).mkdir(parents=True, exist_ok=True)
-            except OSError:
-                return  # an unwritable folder on this node: compile without a cache
-            jax.config.update("jax_compilation_cache_dir", path)
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-            jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+            use_compilation_cache(path)  # an unwritable folder on a node: no cache there
 
     return CompilationCache()
 
