@@ -1,0 +1,115 @@
+"""Shared pieces of the command-line face: the user-error type, option aliases, output."""
+
+import json
+import math
+import os
+from typing import Annotated
+
+import typer
+
+
+class UserError(Exception):
+    """A problem with the user's input: reported in one line, exit status 2."""
+
+
+def enable_compilation_cache():
+    """Persist XLA compilations across runs so a second cold start skips compiling."""
+    from .._cache import use_compilation_cache, user_cache_dir
+
+    return use_compilation_cache(os.environ.get("SPRINGWING_CACHE_DIR") or user_cache_dir())
+
+
+def to_json(obj):
+    """JSON text of a flat dict; non-finite floats become null."""
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        return x
+
+    return json.dumps({k: clean(v) for k, v in obj.items()}, indent=2)
+
+
+def print_table(rows, title):
+    """Print `(key, value, unit)` rows under a title."""
+    width = max(len(k) for k, _, _ in rows)
+    typer.echo(title)
+    for key, value, unit in rows:
+        if isinstance(value, float):
+            text = "n/a" if math.isnan(value) else f"{value:.10g}"
+        else:
+            text = str(value)
+        typer.echo(f"  {key:<{width}}  {text} {unit}".rstrip())
+
+
+def emit(out, as_json, title, units):
+    """Print `out` as JSON or as a table with `units` (a dict key -> unit)."""
+    if as_json:
+        typer.echo(to_json(out))
+    else:
+        print_table([(k, v, units.get(k, "")) for k, v in out.items()], title)
+
+
+def flag(name):
+    """The CLI flag of a parameter name: `motor_amplitude` -> `--motor-amplitude`."""
+    return "--" + name.replace("_", "-")
+
+
+ModelOpt = Annotated[str, typer.Option("--model", help="series | parallel")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+F = float | None
+InertiaOpt = Annotated[F, typer.Option(help="Total inertia I (kg m^2).")]
+StiffnessOpt = Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")]
+DragOpt = Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")]
+LossOpt = Annotated[F, typer.Option(help="Structural loss factor gamma (-).")]
+FrequencyOpt = Annotated[F, typer.Option(help="Drive frequency (Hz).")]
+WeisFoghOpt = Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")]
+StepsOpt = Annotated[int, typer.Option(help="Dopri8 steps per half period.")]
+
+
+def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,
+                   frequency, weis_fogh, reduced_stiffness, model):
+    """Decide the form from the flags given and collect the parameters, naming what is wrong."""
+    from .._parameters import parameter_names
+
+    flags = {
+        "inertia": inertia, "stiffness": stiffness, "drag": drag, "loss": loss,
+        "motor_amplitude": motor_amplitude, "torque_amplitude": torque_amplitude,
+        "frequency": frequency, "weis_fogh": weis_fogh, "reduced_stiffness": reduced_stiffness,
+    }
+    given = {k: v for k, v in flags.items() if v is not None}
+    nondim = weis_fogh is not None or reduced_stiffness is not None
+    form = "nondimensional" if nondim else "dimensional"
+    if model not in ("series", "parallel"):
+        raise UserError(f"--model must be series or parallel, got {model!r}")
+    names = parameter_names(model, form)
+    for key in given:
+        if key not in names:
+            raise UserError(f"--{key.replace('_', '-')} does not apply to a {form} {model} system")
+    for key in names:
+        if key not in given:
+            raise UserError(f"--{key.replace('_', '-')} is required for a {form} {model} system")
+    return form, given
+
+
+def check_finite_flags(values):
+    for key, value in values.items():
+        if not math.isfinite(value):
+            raise UserError(f"--{key.replace('_', '-')} must be finite, got {value}")
+
+
+def series_system(inertia, stiffness, drag, loss, motor_amplitude, frequency, need):
+    """A dimensional series system from CLI flags; `need` lists the flags that must be given."""
+    from .._parameters import make_model
+
+    flags = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss,
+                 motor_amplitude=motor_amplitude, frequency=frequency)
+    for key in need:
+        if flags[key] is None:
+            raise UserError(f"--{key.replace('_', '-')} is required")
+    given = {k: v for k, v in flags.items() if v is not None}
+    check_finite_flags(given)
+    values = {k: given.get(k, 1.0) for k in flags}
+    try:
+        return make_model("series", "dimensional", values)
+    except ValueError as err:
+        raise UserError(str(err)) from None

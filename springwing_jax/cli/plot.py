@@ -1,0 +1,46 @@
+"""`springwing plot`: heatmaps of sweep results."""
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from . import app
+from ._common import (
+    UserError,
+)
+
+
+@app.command()
+def plot(
+    results: Annotated[Path, typer.Argument(help="Sweep results (.zarr or .nc).")],
+    var: Annotated[str, typer.Option(help="Variable to draw.")] = "efficiency",
+    x: Annotated[str, typer.Option("--x", help="Dimension on the x axis.")] = "frequency",
+    y: Annotated[str, typer.Option("--y", help="Dimension on the y axis.")] = "motor_amplitude",
+    sel: Annotated[list[str] | None, typer.Option(
+        help="Fix another dimension, KEY=VALUE (nearest); repeatable.")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Figure path (.png or .pdf).")] = Path(
+        "figure.png"),
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing figure.")] = False,
+):
+    """Heatmap of a 2-D slice of sweep results, with contours and a colour bar."""
+    from ..plot import PlotError, heatmap
+    from ..sweep import open_results
+
+    if out.suffix.lower() not in (".png", ".pdf"):
+        raise UserError(f"--out: {out} must end in .png or .pdf")
+    if out.exists() and not overwrite:
+        raise UserError(f"--out: {out} exists (use --overwrite)")
+    if not out.parent.exists():
+        raise UserError(f"--out: folder {out.parent} does not exist")
+    if not results.exists():
+        raise UserError(f"{results}: no such results")
+    try:
+        ds = open_results(results)
+    except Exception as err:  # noqa: BLE001 - any unreadable store
+        raise UserError(f"{results}: cannot open as sweep results ({type(err).__name__})") from None
+    try:
+        heatmap(ds, var, x, y, out, sel=sel)
+    except PlotError as err:
+        raise UserError(str(err)) from None
+    typer.echo(f"wrote {out}", err=True)
