@@ -1,0 +1,22 @@
+"""Beyond the steady state: transients (diffrax), step responses and orbit stability.
+
+The steady-state engine gives each periodic orbit exactly; this package asks what happens
+around it: how a wing gets onto its orbit from rest or after a change of drive
+(`simulate`, `transient`), how many wingbeats it needs to follow a step in the drive
+(`step_response`).
+"""
+
+from ._drives import AbstractDrive as AbstractDrive
+from ._drives import AmplitudeStep as AmplitudeStep
+from ._drives import Constant as Constant
+from ._drives import FrequencyStep as FrequencyStep
+from ._drives import LinearRamp as LinearRamp
+from ._simulate import Transient as Transient
+from ._simulate import TransientConfig as TransientConfig
+from ._simulate import simulate as simulate
+from ._simulate import steady_start as steady_start
+from ._simulate import transient as transient
+from ._simulate import transient_jit as transient_jit
+from ._step import StepResponse as StepResponse
+from ._step import step_response as step_response
+from ._step import step_response_jit as step_response_jit

@@ -1,0 +1,132 @@
+"""The equation a transient integrates: a model's canonical form with a time-varying drive.
+
+In drive-phase time `tau = w0 t` (w0 the model's drive frequency) and with the wing angle in
+units of the model's angle scale `s` (`th = s p`), both models read (paper, equations of the
+series and parallel systems; `docs/model.md`, "Canonical form")
+
+    series:   p'' = K (m - p) + (gamma K / r)(m' - p') - c |w| w
+    parallel: p'' = D sin(phi) - K p - (gamma K / r) p' - c |w| w
+
+with the drive `D(tau) sin(phi(tau))` (motor angle `m` for series, applied torque for parallel)
+given by a schedule, `r = phi'` the drive frequency in units of `w0` (the hysteretic damping
+`gamma k / w` follows the current drive frequency) and `w` the wing's velocity relative to the
+air, `w = p' - u cos(s p)`, `u = U / (r_f w0 s)` the external flow (zero without flow).
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+
+# Layout of the transient state (an array): dynamics, then integrals used by the observables.
+# (No rectified motor work: `max(P, 0)` has a kink at every sign change of the power, which
+# would cost the error control more steps than all the velocity reversals.)
+ANGLE, VELOCITY, WORK_MOTOR, WORK_AERO, WORK_STRUCT, FOURIER_SIN, FOURIER_COS = range(7)
+SIZE = 7
+
+
+class Plant(eqx.Module):
+    """Canonical coefficients of one model plus the unit conversions back to the model's units.
+
+    **Fields:** `stiffness` `K`, `loss` `gamma`, `drag` `c`, `drive` `D` (canonical), `flow`
+    `u`, `angle_scale` `s` (rad), `omega` (the model's angular drive frequency `w0`; 1 for
+    non-dimensional models), `inertia` (1 for non-dimensional models), `amplitude_unit` (model
+    units of one canonical drive unit), `series`, `dimensional` (static).
+    """
+
+    stiffness: jnp.ndarray
+    loss: jnp.ndarray
+    drag: jnp.ndarray
+    drive: jnp.ndarray
+    flow: jnp.ndarray
+    angle_scale: jnp.ndarray
+    omega: jnp.ndarray
+    inertia: jnp.ndarray
+    amplitude_unit: jnp.ndarray
+    series: bool = eqx.field(static=True)
+    dimensional: bool = eqx.field(static=True)
+
+    @property
+    def time_unit(self):
+        return 1 / self.omega
+
+    @property
+    def torque_unit(self):
+        return self.inertia * self.omega**2 * self.angle_scale
+
+    @property
+    def work_unit(self):
+        return self.torque_unit * self.angle_scale
+
+    def frequency_to_omega(self, frequency):
+        """A schedule's frequency (Hz; or a multiple of `w0` for non-dimensional models) as an
+        angular frequency in the model's units."""
+        if self.dimensional:
+            return 2 * jnp.pi * frequency
+        return frequency * self.omega
+
+    def schedule(self, drive, tau):
+        """`(D, D', phi, r)` of `drive` at drive-phase time `tau`, canonical units."""
+        a, da, phase, w = drive.evaluate(
+            tau * self.time_unit, self.drive * self.amplitude_unit, self.omega,
+            self.frequency_to_omega,
+        )
+        unit = self.amplitude_unit
+        return a / unit, da / (unit * self.omega), phase, w / self.omega
+
+    def torques(self, drive, tau, p, v):
+        """Canonical `(motor, aero, structural, elastic, motor_velocity, motor_angle, r, phi)`."""
+        d, dd, phase, r = self.schedule(drive, tau)
+        sin, cos = jnp.sin(phase), jnp.cos(phase)
+        rel = v - self.flow * jnp.cos(self.angle_scale * p)
+        aero = self.drag * jnp.abs(rel) * rel
+        damping = self.loss * self.stiffness / r
+        if self.series:
+            m, mdot = d * sin, dd * sin + d * r * cos
+            elastic = self.stiffness * (m - p)
+            structural = damping * (mdot - v)
+            motor = elastic + structural
+        else:
+            m, mdot = d * sin, v
+            elastic = self.stiffness * p
+            structural = damping * v
+            motor = m
+        return motor, aero, structural, elastic, mdot, m, phase
+
+    def acceleration(self, drive, tau, p, v):
+        motor, aero, structural, elastic, _, _, _ = self.torques(drive, tau, p, v)
+        if self.series:
+            return motor - aero
+        return motor - elastic - structural - aero
+
+    def vector_field(self, tau, y, drive):
+        """Right-hand side of the transient state (signature of `diffrax.ODETerm`)."""
+        p, v = y[ANGLE], y[VELOCITY]
+        motor, aero, structural, elastic, mdot, _, phase = self.torques(drive, tau, p, v)
+        acc = motor - aero if self.series else motor - elastic - structural - aero
+        power = motor * mdot
+        struct_power = structural * ((mdot - v) if self.series else v)
+        return jnp.stack([
+            v, acc, power, aero * v, struct_power,
+            p * jnp.sin(phase), p * jnp.cos(phase),
+        ])
+
+
+def plant_of(model, drive_value):
+    """The `Plant` of a model; `drive_value` its canonical drive (1 for dimensional models, the
+    solved forcing amplitude for non-dimensional ones)."""
+    osc = model.canonical()
+    flow = getattr(model, "flow_speed", None)
+    if model.dimensional:
+        w0 = model.omega
+        inertia = model.inertia
+        unit = model.angle_scale() if model.series else model.torque_amplitude
+    else:
+        w0 = inertia = unit = jnp.ones_like(osc.stiffness)
+    s = model.angle_scale()
+    u = jnp.zeros_like(osc.stiffness) if flow is None else (
+        model.flow_speed / (model.flow_radius * w0 * s))
+    return Plant(
+        stiffness=osc.stiffness, loss=osc.loss, drag=osc.drag,
+        drive=jnp.asarray(drive_value, float) + 0 * osc.stiffness, flow=u, angle_scale=s,
+        omega=w0, inertia=inertia, amplitude_unit=unit, series=model.series,
+        dimensional=model.dimensional,
+    )

@@ -1,0 +1,334 @@
+"""Transients with `diffrax.diffeqsolve`: from rest or any state, under a drive schedule.
+
+Where the steady-state engine shoots for the periodic orbit, a transient is a genuine initial
+value problem, so it uses diffrax's adaptive solvers (Tsit5 or Dopri8 with a PID controller),
+with the drive's change times as `jump_ts` (the controller steps exactly onto them and restarts,
+so a step in amplitude or frequency costs no rejected steps) and dense output at the requested
+times. The drag `c |w| w` has a continuous first derivative across the wing's velocity
+reversals, so the error estimate stays bounded there: the controller shortens a few steps
+around each reversal and never stalls (no event location is needed; `num_steps` and
+`num_rejected` report what it cost, see `benchmarks/w5_transients.py`).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._drives import AbstractDrive, as_drive
+from ._plant import (
+    ANGLE,
+    FOURIER_COS,
+    FOURIER_SIN,
+    SIZE,
+    VELOCITY,
+    WORK_AERO,
+    WORK_MOTOR,
+    WORK_STRUCT,
+    plant_of,
+)
+
+SOLVERS = ("tsit5", "dopri8")
+
+
+class TransientConfig(eqx.Module):
+    """Settings of a transient integration.
+
+    **Fields:** `solver` (`"tsit5"` or `"dopri8"`), `rtol`, `atol` (of the PID controller, on the
+    canonical state: angles in units of the model's angle scale), `max_steps` (static).
+    """
+
+    solver: str = eqx.field(static=True, default="dopri8")
+    rtol: float = eqx.field(static=True, default=1e-10)
+    atol: float = eqx.field(static=True, default=1e-12)
+    max_steps: int = eqx.field(static=True, default=1_000_000)
+
+    def __check_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        for name in ("rtol", "atol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < 1):
+                raise ValueError(f"{name} must be in (0, 1), got {value!r}")
+        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+
+
+class Transient(eqx.Module):
+    """A transient sampled at `time`, in the model's units (s, rad, N m, W, J; for
+    non-dimensional models drive-phase time and the canonical units of the model).
+
+    **Fields:** `time`, `motor_angle` (series; the applied torque for parallel models is
+    `torque_motor`), `motor_velocity`, `wing_angle`, `wing_velocity`, `wing_acceleration`,
+    torques `torque_motor`, `torque_aero`, `torque_inertial`, `torque_elastic`,
+    `torque_structural`, `motor_power`, the works done since the start `work_motor_net`,
+    `work_aero`, `work_structural`, the running Fourier integrals
+    `fourier_sin`, `fourier_cos` (`integral p sin(phi) dtau`, canonical), and the solver's
+    `num_steps`, `num_rejected` and `success`.
+    """
+
+    time: jnp.ndarray
+    motor_angle: jnp.ndarray
+    motor_velocity: jnp.ndarray
+    wing_angle: jnp.ndarray
+    wing_velocity: jnp.ndarray
+    wing_acceleration: jnp.ndarray
+    torque_motor: jnp.ndarray
+    torque_aero: jnp.ndarray
+    torque_inertial: jnp.ndarray
+    torque_elastic: jnp.ndarray
+    torque_structural: jnp.ndarray
+    motor_power: jnp.ndarray
+    work_motor_net: jnp.ndarray
+    work_aero: jnp.ndarray
+    work_structural: jnp.ndarray
+    fourier_sin: jnp.ndarray
+    fourier_cos: jnp.ndarray
+    num_steps: jnp.ndarray
+    num_rejected: jnp.ndarray
+    success: jnp.ndarray
+
+
+def _solver(name):
+    import diffrax as dfx
+
+    return {"tsit5": dfx.Tsit5, "dopri8": dfx.Dopri8}[name]()
+
+
+def _steady_of(model, solver_config):
+    from .._steady import steady_state
+
+    return steady_state(model, solver_config)
+
+
+def steady_start(model, solver_config=None):
+    """The exact periodic steady state of `model` at drive phase 0 (`t = 0`).
+
+    **Returns:** `(plant, y0)`: the `Plant` (with the solved drive of a non-dimensional model)
+    and the canonical state `(p, p')` at `tau = 0`, from the shooting solution carried from
+    its velocity reversal to the end of the period by Dopri8 at 1e-13.
+    """
+    import diffrax as dfx
+
+    from .._steady import SolverConfig, Status
+
+    ss = _steady_of(model, solver_config or SolverConfig())
+    plant = plant_of(model, ss.oscillator.drive if not model.dimensional else 1.0)
+    tau0 = jnp.mod(ss.phase_start, 2 * jnp.pi)
+    p0 = ss.angle_start
+    v0 = plant.flow * jnp.cos(plant.angle_scale * p0)
+    y0 = jnp.stack([p0, v0] + [jnp.zeros_like(p0)] * (SIZE - 2))
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(plant.vector_field), dfx.Dopri8(), tau0, 2 * jnp.pi, None, y0,
+        args=as_drive(None),
+        stepsize_controller=dfx.PIDController(rtol=1e-13, atol=1e-13),
+        max_steps=4096, throw=False,
+    )
+    y = sol.ys[-1]
+    ok = (ss.status == Status.converged) & (sol.result == dfx.RESULTS.successful)
+    nan = jnp.full_like(p0, jnp.nan)
+    return plant, jnp.where(ok, y[:2], nan), ss
+
+
+def _initial_state(model, initial, solver_config):
+    if isinstance(initial, str):
+        if initial == "steady":
+            plant, y, _ = steady_start(model, solver_config)
+            return plant, y
+        if initial != "rest":
+            raise ValueError(f"initial must be 'rest', 'steady' or (angle, velocity), "
+                             f"got {initial!r}")
+        if model.dimensional:
+            plant = plant_of(model, 1.0)
+        else:
+            plant, _, _ = steady_start(model, solver_config)
+        return plant, jnp.zeros(2)
+    y = jnp.asarray(initial, dtype=float)
+    if y.shape[-1:] != (2,):
+        raise ValueError(f"initial must be (angle, velocity), got shape {y.shape}")
+    if not isinstance(y, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(y))):
+        raise ValueError("initial must be finite")
+    plant = plant_of(model, 1.0) if model.dimensional else steady_start(model, solver_config)[0]
+    # Model units (rad, rad/s) to canonical.
+    return plant, jnp.stack([y[0] / plant.angle_scale, y[1] / (plant.angle_scale * plant.omega)])
+
+
+def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
+              solver_config=None):
+    """Integrate one model from `t = 0` under a drive schedule, sampled at `ts`.
+
+    **Arguments:**
+
+    - `model`: any spring-wing model holding scalars (`jax.vmap` for batches).
+    - `ts`: increasing sample times (s; `tau` for non-dimensional models), the last one the end.
+    - `drive`: a drive schedule (`Constant`, `AmplitudeStep`, `FrequencyStep`, `LinearRamp`),
+      in the model's units; default the model's own constant drive.
+    - `initial`: `"rest"` (zero angle and velocity), `"steady"` (the exact periodic steady state
+      of the model's own drive at drive phase 0), or `(angle, velocity)` (rad, rad/s).
+    - `config`: a `TransientConfig`; `solver_config`: the `SolverConfig` of steady-state solves.
+
+    **Returns:** a `Transient`. Not jitted (see `transient_jit`); never raises under `vmap`:
+    `success` is False where the integration failed and every sample is then NaN.
+    """
+    import diffrax as dfx
+
+    drive = as_drive(drive)
+    plant, y2 = _initial_state(model, initial, solver_config)
+    y0 = jnp.concatenate([y2, jnp.zeros(SIZE - 2, dtype=y2.dtype)])
+    taus = jnp.asarray(ts, float) * plant.omega
+    jumps = [jnp.asarray(t, float) * plant.omega for t in drive.change_times()]
+    # PI(D) coefficients rather than diffrax's default integral-only controller: after each
+    # velocity reversal shrinks the step, the integral controller regrows it too fast and is
+    # rejected again (45% rejected steps against 17%, benchmarks/w5_transients.py).
+    controller = dfx.PIDController(rtol=config.rtol, atol=config.atol, pcoeff=0.3, icoeff=0.3)
+    if jumps:
+        controller = dfx.ClipStepSizeController(controller, jump_ts=jnp.stack(jumps))
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(plant.vector_field), _solver(config.solver), 0.0, taus[-1], None, y0,
+        args=drive, saveat=dfx.SaveAt(ts=taus), stepsize_controller=controller,
+        max_steps=config.max_steps, throw=False,
+    )
+    ok = (sol.result == dfx.RESULTS.successful) & jnp.all(jnp.isfinite(y2))
+    ys = jnp.where(ok, sol.ys, jnp.nan)
+    return _outputs(plant, drive, taus, ys, sol.stats, ok)
+
+
+def _outputs(plant, drive, taus, ys, stats, ok):
+    p, v = ys[:, ANGLE], ys[:, VELOCITY]
+    motor, aero, structural, elastic, mdot, m, _ = plant.torques(drive, taus, p, v)
+    acc = plant.acceleration(drive, taus, p, v)
+    s, w, tq, wk = plant.angle_scale, plant.omega, plant.torque_unit, plant.work_unit
+    return Transient(
+        time=taus / w,
+        motor_angle=(m * s) if plant.series else jnp.full_like(p, jnp.nan),
+        motor_velocity=(mdot * s * w) if plant.series else jnp.full_like(p, jnp.nan),
+        wing_angle=p * s,
+        wing_velocity=v * s * w,
+        wing_acceleration=acc * s * w**2,
+        torque_motor=motor * tq,
+        torque_aero=aero * tq,
+        torque_inertial=acc * tq,
+        torque_elastic=elastic * tq,
+        torque_structural=structural * tq,
+        motor_power=motor * mdot * tq * s * w,
+        work_motor_net=ys[:, WORK_MOTOR] * wk,
+        work_aero=ys[:, WORK_AERO] * wk,
+        work_structural=ys[:, WORK_STRUCT] * wk,
+        fourier_sin=ys[:, FOURIER_SIN],
+        fourier_cos=ys[:, FOURIER_COS],
+        num_steps=stats["num_steps"],
+        num_rejected=stats["num_rejected_steps"],
+        success=ok,
+    )
+
+
+@eqx.filter_jit
+def transient_jit(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
+                  solver_config=None):
+    """`transient` under `equinox.filter_jit`."""
+    return transient(model, ts, drive=drive, initial=initial, config=config,
+                     solver_config=solver_config)
+
+
+def check_run(duration, drive):
+    """Reject a non-positive duration and change times outside `[0, duration)`, naming them."""
+    d = np.asarray(duration, dtype=float)
+    if d.ndim or not np.isfinite(d) or d <= 0:
+        raise ValueError(f"duration must be a positive number, got {duration!r}")
+    names = {"amplitude_step": ("time",), "frequency_step": ("time",),
+             "linear_ramp": ("start", "end")}.get(drive.kind, ())
+    for name in names:
+        t = np.asarray(getattr(drive, name), dtype=float)
+        bad = (t < 0) | (t > d) if name == "end" else (t < 0) | (t >= d)
+        if np.any(bad):
+            raise ValueError(
+                f"drive.{name} = {float(t[bad].ravel()[0])!r} lies outside the run "
+                f"[0, {float(d)!r}]"
+            )
+
+
+_FIELDS_1D = ("motor_angle", "motor_velocity", "wing_angle", "wing_velocity",
+              "wing_acceleration", "torque_motor", "torque_aero", "torque_inertial",
+              "torque_elastic", "torque_structural", "motor_power", "work_motor_net",
+              "work_aero", "work_structural")
+
+
+def _units(model):
+    if model.dimensional:
+        return dict(time="s", motor_angle="rad", motor_velocity="rad/s", wing_angle="rad",
+                    wing_velocity="rad/s", wing_acceleration="rad/s^2", torque="N m",
+                    motor_power="W", work="J")
+    return dict(time="tau (drive phase)", motor_angle="th0", motor_velocity="th0 w",
+                wing_angle="th0", wing_velocity="th0 w", wing_acceleration="th0 w^2",
+                torque="I w^2 th0", motor_power="I w^3 th0^2", work="I w^2 th0^2")
+
+
+def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=32,
+             config=TransientConfig(), solver_config=None):
+    """A transient of one model (or a batch) as a labelled `xarray.Dataset`.
+
+    **Arguments:**
+
+    - `model`: a spring-wing model; fields may be 1-D arrays of one length (a batch, run as
+      one `jax.vmap`), giving a `point` dimension.
+    - `duration`: length of the run (s; `tau` for non-dimensional models), positive.
+    - `drive`, `initial`, `config`, `solver_config`: as for `transient`.
+    - `samples_per_period`: dense-output samples per period of the model's drive.
+
+    **Returns:** an `xarray.Dataset` over `time` (and `point`): `motor_angle`,
+    `motor_velocity`, `wing_angle`, `wing_velocity`, `wing_acceleration`, the torques
+    (`torque_motor`, `torque_aero`, `torque_inertial`, `torque_elastic`,
+    `torque_structural`), `motor_power` and the works since the start, with units; the
+    solver's step counts per point. Raises `ValueError` for a non-positive duration, a change
+    time outside the run or an unknown schedule.
+    """
+    import xarray as xr
+
+    drive = as_drive(drive)
+    if not isinstance(drive, AbstractDrive):  # pragma: no cover - as_drive raises first
+        raise ValueError(f"unknown drive {drive!r}")
+    check_run(duration, drive)
+    if not isinstance(samples_per_period, int) or samples_per_period < 2:
+        raise ValueError(f"samples_per_period must be an integer >= 2, got {samples_per_period!r}")
+    leaves = [np.asarray(x) for x in jax.tree.leaves((model, drive))]
+    batch = max((x.size for x in leaves if x.ndim), default=None)
+    omega = np.asarray(model.omega if model.dimensional else 1.0, float)
+    periods = float(duration) * float(np.max(omega)) / (2 * np.pi)
+    n = int(np.ceil(periods * samples_per_period)) + 1
+    ts = jnp.linspace(0.0, float(duration), n)
+    if batch is None:
+        out = transient_jit(model, ts, drive=drive, initial=initial, config=config,
+                            solver_config=solver_config)
+        dims = ("time",)
+    else:
+        def widen(x):
+            x = jnp.asarray(x, float)
+            return jnp.broadcast_to(x.reshape(-1) if x.ndim else x, (batch,))
+
+        model_b = jax.tree.map(widen, model)
+        drive_b = jax.tree.map(widen, drive)
+        out = _batched(model_b, ts, drive_b, initial, config, solver_config)
+        dims = ("point", "time")
+    units = _units(model)
+    data = {}
+    for name in _FIELDS_1D:
+        if name.startswith("motor_") and name != "motor_power" and not model.series:
+            continue
+        unit = units.get(name) or (units["torque"] if name.startswith("torque_")
+                                   else units["work"])
+        data[name] = (dims, np.asarray(getattr(out, name)), {"units": unit})
+    counts = dims[:-1]
+    for name in ("num_steps", "num_rejected", "success"):
+        data[name] = (counts, np.asarray(getattr(out, name)))
+    time = np.asarray(out.time if batch is None else out.time[0])
+    return xr.Dataset(
+        data, coords={"time": ("time", time, {"units": units["time"]})},
+        attrs={"model": type(model).__name__, "drive": drive.kind,
+               "solver": config.solver, "rtol": config.rtol, "atol": config.atol},
+    )
+
+
+@eqx.filter_jit
+def _batched(model, ts, drive, initial, config, solver_config):
+    return jax.vmap(lambda m, d: transient(m, ts, drive=d, initial=initial, config=config,
+                                           solver_config=solver_config))(model, drive)

@@ -1,0 +1,186 @@
+"""Transients (diffrax) and the step response against the exact steady states and an
+independent scipy DOP853 integration of the dimensional series equation (paper, series model;
+docs/model.md)."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import springwing_jax as sw
+from springwing_jax import dynamics as dy
+
+WING = dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1, frequency=1.0)
+AMP0, AMP1 = np.deg2rad(30.0), np.deg2rad(40.0)
+PERIODS = 40
+
+
+def _wing(amplitude=AMP0, **kw):
+    return sw.SeriesSpringWing(motor_amplitude=jnp.asarray(amplitude), **{**WING, **kw})
+
+
+@functools.cache
+def _from_rest():
+    """One long transient from rest, sampled at every period boundary."""
+    ts = jnp.arange(PERIODS + 1.0) / WING["frequency"]
+    return dy.transient_jit(_wing(), ts)
+
+
+def _period_harmonics(run):
+    a = np.diff(np.asarray(run.fourier_sin)) / np.pi
+    b = np.diff(np.asarray(run.fourier_cos)) / np.pi
+    return a, b
+
+
+def test_transient_from_rest_converges_onto_the_steady_state():
+    """Each period's first-harmonic amplitude, phase and net motor work tend to the shooting
+    solution's; the last periods agree to 1e-8."""
+    run = _from_rest()
+    assert bool(run.success)
+    exact = sw.solve_point_jit(_wing())
+    a, b = _period_harmonics(run)
+    amplitude = AMP0 * np.hypot(a, b)
+    phase = np.arctan2(b, a)
+    work = np.diff(np.asarray(run.work_motor_net))
+    err_amp = np.abs(amplitude / float(exact.wing_amplitude) - 1)
+    assert err_amp[0] > 1e-2  # it really starts far from the orbit
+    assert err_amp[-1] < 1e-8
+    assert abs(phase[-1] - float(exact.phase)) < 1e-8
+    assert abs(work[-1] / float(exact.work_motor_net) - 1) < 1e-8
+
+
+def test_energy_balance_of_the_transient():
+    """Net motor work = aero + structural work + change of stored (kinetic + spring) energy:
+    the work integrals are extra states, the stored energy comes from the samples."""
+    run = _from_rest()
+    th, om, ph = (np.asarray(x) for x in (run.wing_angle, run.wing_velocity, run.motor_angle))
+    stored = 0.5 * WING["inertia"] * om**2 + 0.5 * WING["stiffness"] * (ph - th) ** 2
+    lhs = np.asarray(run.work_motor_net)
+    rhs = np.asarray(run.work_aero) + np.asarray(run.work_structural) + stored - stored[0]
+    np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-8 * np.max(np.abs(lhs)))
+
+
+def _scipy_series(amplitude, y0, t_end, *, dense=False):
+    """The dimensional series equation, written out here (no package code), by DOP853."""
+    inertia, k, drag, loss, f = (WING[n] for n in ("inertia", "stiffness", "drag", "loss",
+                                                   "frequency"))
+    w = 2 * np.pi * f
+
+    def rhs(t, y):
+        ph, phd = amplitude * np.sin(w * t), amplitude * w * np.cos(w * t)
+        torque = k * (ph - y[0]) + loss * k / w * (phd - y[1])
+        return [y[1], (torque - drag * abs(y[1]) * y[1]) / inertia]
+
+    return solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", rtol=1e-12, atol=1e-13,
+                     dense_output=dense)
+
+
+def test_step_response_against_a_brute_force_count():
+    """Rise periods and per-period amplitudes against a dense scipy transient: the old steady
+    state is reached by a long scipy run from rest, then the amplitude is stepped, and each
+    period's first harmonic is a Simpson quadrature of 4001 dense samples."""
+    from scipy.integrate import simpson
+
+    settle = _scipy_series(AMP0, [0.0, 0.0], 80.0)
+    y_old = settle.y[:, -1]
+    run = _scipy_series(AMP1, y_old, float(PERIODS), dense=True)
+    amps = []
+    for k in range(PERIODS):
+        t = np.linspace(k, k + 1, 4001)
+        th = run.sol(t)[0]
+        a = 2 * simpson(th * np.sin(2 * np.pi * t), x=t)
+        b = 2 * simpson(th * np.cos(2 * np.pi * t), x=t)
+        amps.append(np.hypot(a, b))
+    amps = np.array(amps)
+    before = _scipy_last_amplitude(settle_amp=AMP0)
+    after = amps[-1]
+    fraction = (amps - before) / (after - before)
+
+    r = dy.step_response_jit(_wing(), jnp.asarray(AMP1), periods=PERIODS)
+    assert bool(r.converged) and bool(r.settled)
+    np.testing.assert_allclose(np.asarray(r.amplitudes), amps, rtol=1e-8)
+    for level, got in ((0.63, r.rise_periods_63), (0.9, r.rise_periods_90)):
+        expected = 1 + int(np.argmax(fraction >= level))
+        assert float(got) == expected
+    assert abs(float(r.overshoot) - max(fraction.max() - 1, 0.0)) < 1e-6
+    assert abs(float(r.amplitude_before) - before) < 1e-8
+
+
+@functools.cache
+def _scipy_last_amplitude(settle_amp):
+    run = _scipy_series(settle_amp, [0.0, 0.0], 80.0, dense=True)
+    t = np.linspace(79.0, 80.0, 4001)
+    from scipy.integrate import simpson
+
+    th = run.sol(t)[0]
+    return float(np.hypot(2 * simpson(th * np.sin(2 * np.pi * t), x=t),
+                          2 * simpson(th * np.cos(2 * np.pi * t), x=t)))
+
+
+def test_frequency_step_and_ramp_reach_the_new_steady_states():
+    """After a frequency step (or an amplitude ramp), the wing settles on the exact orbit of
+    the new drive: the drive phase is continuous and the new frequency is the one used."""
+    f1 = 1.2
+    duration = 40.0
+    ds = dy.simulate(_wing(), duration, drive=dy.FrequencyStep(time=5.0, frequency=f1),
+                     samples_per_period=64)
+    t = ds.time.values
+    last = t >= duration - 1 / f1
+    th = ds.wing_angle.values[last]
+    # The phase of the drive after the step is w0 t_s + w1 (t - t_s).
+    phase = 2 * np.pi * (1.0 * 5.0 + f1 * (t[last] - 5.0))
+    a, b = np.linalg.lstsq(np.stack([np.sin(phase), np.cos(phase)], 1), th, rcond=None)[0]
+    exact = sw.solve_point_jit(_wing(frequency=f1))
+    # Least squares on 64 samples per period, not the exact first harmonic: 1e-4.
+    assert abs(np.hypot(a, b) / float(exact.wing_amplitude) - 1) < 1e-4
+    assert abs(np.arctan2(b, a) - float(exact.phase)) < 1e-4
+
+
+def test_vmap_equals_loop_and_steps_do_not_stall():
+    """A vmapped batch of transients equals the single runs (to well within the solver's
+    tolerance: batching may change rounding, hence the accepted steps, not the accuracy)."""
+    amps = jnp.asarray([AMP0, np.deg2rad(50.0)])
+    models = jax.vmap(lambda a: _wing(a))(amps)
+    ts = jnp.arange(PERIODS + 1.0) / WING["frequency"]
+    batch = jax.jit(jax.vmap(lambda m: dy.transient(m, ts)))(models)
+    one = _from_rest()
+    np.testing.assert_allclose(np.asarray(batch.wing_angle[0]), np.asarray(one.wing_angle),
+                               rtol=0, atol=1e-8)
+    np.testing.assert_allclose(np.asarray(batch.work_motor_net[0]),
+                               np.asarray(one.work_motor_net), rtol=1e-8)
+    # About 75 accepted steps per period (17 without drag): reversals cost steps, never stall.
+    assert np.all(np.asarray(batch.num_steps) < 150 * PERIODS)
+    assert np.all(np.asarray(batch.num_rejected) < 0.5 * np.asarray(batch.num_steps))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(duration=-1.0), "duration"),
+        (dict(duration=2.0, drive=dy.AmplitudeStep(time=3.0, amplitude=0.6)), "drive.time"),
+        (dict(duration=2.0, drive="sawtooth"), "drive must be"),
+        (dict(duration=2.0, drive=dy.LinearRamp(start=1.0, end=4.0, amplitude=0.6)),
+         "drive.end"),
+    ],
+)
+def test_bad_input_is_one_clear_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        dy.simulate(_wing(), **kwargs)
+
+
+def test_drive_schedules_are_consistent():
+    """Each schedule's phase derivative is its angular frequency and its amplitude rate the
+    derivative of its amplitude (checked by forward mode), away from the change times."""
+    to_w = lambda f: 2 * np.pi * f  # noqa: E731
+    drives = [dy.Constant(), dy.AmplitudeStep(1.0, 0.7), dy.FrequencyStep(1.0, 1.5),
+              dy.LinearRamp(1.0, 3.0, amplitude=0.7, frequency=1.5)]
+    for d in drives:
+        for t in (0.5, 1.7, 3.5):
+            (a, da, ph, w), (ta, _, tph, _) = jax.jvp(
+                lambda s: d.evaluate(s, 0.5, 2 * np.pi, to_w), (jnp.asarray(t),),
+                (jnp.asarray(1.0),))
+            assert abs(float(tph) - float(w)) < 1e-12
+            assert abs(float(ta) - float(da)) < 1e-12
