@@ -1,0 +1,498 @@
+"""Generate `tests/reference/points.json`: an independent scipy reference of the spring-wing models.
+
+Run from the repository root (about 20-40 minutes on one core; `--workers 2` halves it):
+
+    .venv/bin/python tests/reference/generate.py --workers 2
+
+scipy and numpy only: nothing of `springwing_jax` is imported, and the equations are written
+here from the model definitions of Lynch, Gau, Sponberg, Gravish, "Dimensional analysis of
+spring-wing systems reveals performance metrics for resonant flapping-wing flight",
+J. R. Soc. Interface (2021) (see `docs/model.md`):
+
+    series:   I th'' + Gamma |th'| th' = k (ph - th) + (gamma k / w)(ph' - th'),  ph = ph0 sin wt
+    parallel: I th'' + k th + (gamma k / w) th' + Gamma |th'| th' = T0 sin wt
+
+How it differs from the engine, so that agreement means something:
+
+- Steady state by Newton on the FULL-period map `y(0) -> y(T)` (no half-wave symmetry used),
+  Jacobian from the variational equations integrated alongside, started from a describing-
+  function estimate, with backtracking. Accepted when the period map repeats the state to
+  `ACCEPT` relative to the orbit's range.
+- Integration: adaptive `solve_ivp(DOP853, rtol=1e-13, atol=1e-15 x scale)` in dimensional time.
+- Measurement over one period split at every velocity reversal and every zero of the motor
+  torque and of the velocity the motor power uses (solve_ivp events and the known zeros of the
+  drive), the Fourier and work integrals as extra states per piece, `max(P, 0)` per piece by its
+  sign at the piece's midpoint. Motor power: series `T_motor ph'` (MOTOR velocity), parallel
+  `T th'`.
+- Non-dimensional points `(N, K_hat, gamma)`: `I = 1`, `w = 1`, `k = K_hat`, `Gamma = 1/N`, and
+  the drive amplitude (`A = ph0/th0`, or `T_hat`) found by a secant iteration so that the
+  first-harmonic wing amplitude is 1 (to `1e-13`).
+- Floquet modulus: the largest `|eigenvalue|` of the full-period monodromy matrix at the orbit.
+
+Its own error is measured by a second run of every point at `rtol = 2.5e-14` (the floor scipy
+allows is 2.2e-14) and `atol / 40`: the per-point differences are stored (`error`) and their
+maxima in `stated_error`. Derivatives of gain and efficiency with respect to every parameter of
+a few points of each kind are central differences of this reference with relative steps
+`h, 2h, 4h`; the stored value is the Richardson extrapolation of the `h` and `2h` differences,
+and its error estimate the difference from the same extrapolation of `2h, 4h` plus the
+reference's own error amplified by `1/h`.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+RTOL, ATOL = 1e-13, 1e-15
+TIGHT_RTOL, TIGHT_ATOL_FACTOR = 2.5e-14, 1 / 40
+ACCEPT = 1e-11
+DERIVATIVE_STEP = 1e-3  # relative (absolute for a zero-valued parameter: never used)
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "points.json")
+
+
+class ReferenceError(RuntimeError):
+    pass
+
+
+class System:
+    """One dimensional point: the right-hand sides, torques and powers written from the models."""
+
+    def __init__(self, series, inertia, stiffness, drag, loss, drive, frequency, tight=False):
+        self.series = series
+        self.inertia, self.stiffness, self.drag, self.loss = inertia, stiffness, drag, loss
+        self.drive, self.frequency = drive, frequency
+        self.w = 2 * math.pi * frequency
+        self.period = 1.0 / frequency
+        self.cs = loss * stiffness / self.w
+        self.rtol = TIGHT_RTOL if tight else RTOL
+        self.atol_factor = TIGHT_ATOL_FACTOR if tight else 1.0
+        # Angle scale for the absolute tolerance: the motor amplitude or T0 / (I w^2).
+        s = drive if series else drive / (inertia * self.w**2)
+        self.scale = np.array([s, s * self.w])
+
+    # --- model ---------------------------------------------------------------------------
+    def motor_torque(self, t, th, om):
+        wt = self.w * t
+        if self.series:
+            ph = self.drive * math.sin(wt)
+            phd = self.drive * self.w * math.cos(wt)
+            return self.stiffness * (ph - th) + self.cs * (phd - om)
+        return self.drive * math.sin(wt)
+
+    def power_velocity(self, t, om):
+        """The velocity the motor power uses: motor velocity (series), wing velocity (parallel)."""
+        if self.series:
+            return self.drive * self.w * math.cos(self.w * t)
+        return om
+
+    def acceleration(self, t, th, om):
+        tm = self.motor_torque(t, th, om)
+        if self.series:
+            net = tm
+        else:
+            net = tm - self.stiffness * th - self.cs * om
+        return (net - self.drag * abs(om) * om) / self.inertia
+
+    def structural_power(self, t, om):
+        if self.series:
+            return self.cs * (self.drive * self.w * math.cos(self.w * t) - om) ** 2
+        return self.cs * om**2
+
+    def rhs(self, t, y):
+        return [y[1], self.acceleration(t, y[0], y[1])]
+
+    def rhs_variational(self, t, y):
+        th, om = y[0], y[1]
+        a_th = -self.stiffness / self.inertia
+        a_om = (-self.cs - 2 * self.drag * abs(om)) / self.inertia
+        m = y[2:]
+        return [om, self.acceleration(t, th, om),
+                m[2], m[3], a_th * m[0] + a_om * m[2], a_th * m[1] + a_om * m[3]]
+
+    # --- integration ---------------------------------------------------------------------
+    def integrate(self, fun, y0, t0, t1, atol, **kw):
+        sol = solve_ivp(fun, (t0, t1), y0, method="DOP853", rtol=self.rtol,
+                        atol=atol * self.atol_factor, **kw)
+        if sol.status != 0:
+            raise ReferenceError(sol.message)
+        return sol
+
+    def period_map(self, y):
+        return self.integrate(self.rhs, y, 0.0, self.period, ATOL * self.scale).y[:, -1]
+
+    def monodromy(self, y):
+        y0 = np.concatenate([y, [1.0, 0.0, 0.0, 1.0]])
+        atol = np.concatenate([ATOL * self.scale, np.full(4, ATOL)])
+        sol = self.integrate(self.rhs_variational, y0, 0.0, self.period, atol)
+        return sol.y[:2, -1], sol.y[2:, -1].reshape(2, 2)
+
+    # --- steady state --------------------------------------------------------------------
+    def harmonic_guess(self):
+        """Describing-function estimate of `(th, th')` at t = 0 (drag as `8/(3 pi) Gamma w |X|`)."""
+        w, k, cs = self.w, self.stiffness, self.cs
+        force = (k + 1j * cs * w) * self.drive if self.series else complex(self.drive)
+        x = self.scale[0]
+        for _ in range(100):
+            c_eq = 8 / (3 * math.pi) * self.drag * w * abs(x)
+            den = -self.inertia * w**2 + k + 1j * w * (cs + c_eq)
+            x = 0.5 * x + 0.5 * force / den
+        return np.array([x.imag, w * x.real])
+
+    def steady_state(self, y=None, max_newton=60):
+        y = self.harmonic_guess() if y is None else np.asarray(y, float)
+        for _ in range(max_newton):
+            y1, mono = self.monodromy(y)
+            f = y1 - y
+            fn = np.max(np.abs(f) / self.scale)
+            if fn < ACCEPT:
+                return y, mono, fn
+            dy = np.linalg.solve(mono - np.eye(2), f)
+            lam = 1.0
+            while True:
+                y_try = y - lam * dy
+                f_try = self.period_map(y_try) - y_try
+                if np.max(np.abs(f_try) / self.scale) < fn or lam < 1e-4:
+                    break
+                lam *= 0.5
+            y = y_try
+        raise ReferenceError(f"Newton did not converge (residual {fn:.2e})")
+
+    # --- observables ---------------------------------------------------------------------
+    def measure(self, y0):
+        period, w = self.period, self.w
+        atol2 = ATOL * self.scale
+
+        def ev_velocity(t, y):
+            return y[1]
+
+        def ev_torque(t, y):
+            return self.motor_torque(t, y[0], y[1])
+
+        events = (ev_velocity, ev_torque) if self.series else (ev_velocity,)
+        sol = self.integrate(self.rhs, y0, 0.0, period, atol2, events=events, dense_output=True)
+        # Known zeros of the drive: motor velocity (series) or applied torque (parallel).
+        breaks = [0.0, period] + ([period / 4, 3 * period / 4] if self.series else [period / 2])
+        for te in sol.t_events:
+            breaks.extend(float(t) for t in te)
+        breaks = np.unique(np.clip(np.asarray(breaks), 0.0, period))
+        breaks = breaks[np.concatenate([[True], np.diff(breaks) > 1e-13 * period])]
+        breaks[-1] = period
+
+        def augmented(sign):
+            def f(t, y):
+                th, om = y[0], y[1]
+                p = self.motor_torque(t, th, om) * self.power_velocity(t, om)
+                return [om, self.acceleration(t, th, om),
+                        th * math.sin(w * t), th * math.cos(w * t),
+                        self.drag * abs(om) ** 3, self.structural_power(t, om), p, sign * p]
+            return f
+
+        work_scale = self.inertia * w**2 * self.scale[0] ** 2 * period
+        atol8 = np.concatenate([atol2, ATOL * self.scale[0] * period * np.ones(2),
+                                ATOL * work_scale * np.ones(4)])
+        y = np.concatenate([y0, np.zeros(6)])
+        for a, b in zip(breaks[:-1], breaks[1:]):
+            mid = 0.5 * (a + b)
+            th, om = sol.sol(mid)
+            p_mid = self.motor_torque(mid, th, om) * self.power_velocity(mid, om)
+            y = self.integrate(augmented(1.0 if p_mid > 0 else 0.0), y, a, b, atol8).y[:, -1]
+        fs, fc, w_aero, w_struct, w_net, w_pos = y[2:]
+        a_sin, b_cos = 2 / period * fs, 2 / period * fc
+        amplitude = math.hypot(a_sin, b_cos)
+        return dict(amplitude=amplitude, phase=math.atan2(b_cos, a_sin), work_aero=w_aero,
+                    work_structural=w_struct, work_motor_net=w_net, work_motor_positive=w_pos,
+                    efficiency=w_aero / w_pos, pieces=len(breaks) - 1)
+
+    def first_harmonic(self, y0):
+        """Wing amplitude only (for the non-dimensional root solve), no splitting."""
+        w = self.w
+
+        def f(t, y):
+            th, om = y[0], y[1]
+            return [om, self.acceleration(t, th, om), th * math.sin(w * t), th * math.cos(w * t)]
+
+        atol = np.concatenate([ATOL * self.scale, ATOL * self.scale[0] * self.period * np.ones(2)])
+        y = self.integrate(f, np.concatenate([y0, [0.0, 0.0]]), 0.0, self.period, atol).y[:, -1]
+        return math.hypot(*(2 / self.period * y[2:]))
+
+
+# --- the four model kinds ----------------------------------------------------------------------
+
+DIMENSIONAL_FIELDS = {
+    "series": ("inertia", "stiffness", "drag", "loss", "motor_amplitude", "frequency"),
+    "parallel": ("inertia", "stiffness", "drag", "loss", "torque_amplitude", "frequency"),
+}
+NONDIMENSIONAL_FIELDS = ("weis_fogh", "reduced_stiffness", "loss")
+
+
+def solve_dimensional(kind, params, tight=False):
+    series = kind == "series"
+    drive = params["motor_amplitude" if series else "torque_amplitude"]
+    sys_ = System(series, params["inertia"], params["stiffness"], params["drag"], params["loss"],
+                  drive, params["frequency"], tight)
+    y0, mono, residual = sys_.steady_state()
+    out = sys_.measure(y0)
+    w = sys_.w
+    out.update(
+        weis_fogh=params["inertia"] / (params["drag"] * out["amplitude"]),
+        reduced_stiffness=params["stiffness"] / (params["inertia"] * w**2),
+        floquet_modulus=float(np.max(np.abs(np.linalg.eigvals(mono)))),
+        period_residual=residual,
+    )
+    if series:
+        out["gain"] = out["amplitude"] / drive
+        out["forcing_amplitude"] = drive / out["amplitude"]
+    else:
+        out["forcing_amplitude"] = drive / (params["inertia"] * out["amplitude"] * w**2)
+    return out
+
+
+def solve_nondimensional(kind, params, tight=False):
+    """`(N, K_hat, gamma)` with `I = w = 1`: secant on log(drive) for unit wing amplitude."""
+    series = kind == "series"
+    n, k_hat, loss = params["weis_fogh"], params["reduced_stiffness"], params["loss"]
+
+    def system(drive):
+        return System(series, 1.0, k_hat, 1.0 / n, loss, drive, 1 / (2 * math.pi), tight)
+
+    def log_amplitude(log_drive, y=None):
+        s = system(math.exp(log_drive))
+        y0, _, _ = s.steady_state(y)
+        return math.log(s.first_harmonic(y0)), y0
+
+    # Start: the describing-function drive for unit amplitude.
+    c_eq = 8 / (3 * math.pi) / n
+    if series:
+        x_over_d = (k_hat + 1j * loss * k_hat) / (-1 + k_hat + 1j * loss * k_hat + 1j * c_eq)
+    else:
+        x_over_d = 1 / (-1 + k_hat + 1j * loss * k_hat + 1j * c_eq)
+    u0 = -math.log(abs(x_over_d))
+    f0, y_prev = log_amplitude(u0)
+    u1 = u0 - f0
+    for _ in range(40):
+        f1, y1 = log_amplitude(u1, y_prev * math.exp(u1 - u0))
+        # Converged, or at the integration's noise floor in log(amplitude) (~1e-14).
+        if abs(f1) < 1e-14 or (abs(f1) < 1e-12 and (f1 == f0 or abs(u1 - u0) < 1e-14)):
+            break
+        u0, u1, f0 = u1, u1 - f1 * (u1 - u0) / (f1 - f0), f1
+        y_prev = y1
+    else:
+        raise ReferenceError("non-dimensional root solve did not converge")
+    drive = math.exp(u1)
+    s = system(drive)
+    y0, mono, residual = s.steady_state(y1)
+    out = s.measure(y0)
+    out.update(
+        weis_fogh=1.0 / ((1.0 / n) * out["amplitude"]),
+        reduced_stiffness=k_hat,
+        forcing_amplitude=drive / out["amplitude"],
+        floquet_modulus=float(np.max(np.abs(np.linalg.eigvals(mono)))),
+        period_residual=residual,
+    )
+    if series:
+        out["gain"] = out["amplitude"] / drive
+    return out
+
+
+def solve(form, kind, params, tight=False):
+    fn = solve_dimensional if form == "dimensional" else solve_nondimensional
+    return fn(kind, params, tight)
+
+
+# --- the point set -----------------------------------------------------------------------------
+
+def _dimensional_from_canonical(kind, inertia, frequency, scale, k_hat, c, loss):
+    """Dimensional fields from `K_hat`, the canonical drag `c = Gamma s / I` on the drive's angle
+    scale `s` (motor amplitude, or `T0 / (I w^2)`), and `gamma`."""
+    w = 2 * math.pi * frequency
+    p = dict(inertia=inertia, stiffness=k_hat * inertia * w**2, drag=c * inertia / scale,
+             loss=loss, frequency=frequency)
+    if kind == "series":
+        p["motor_amplitude"] = scale
+    else:
+        p["torque_amplitude"] = scale * inertia * w**2
+    return p
+
+
+def point_set():
+    """The reference points over the documented box N in [0.3, 30], K_hat in [0.2, 5], gamma in
+    [0, 0.5] (lightly damped and far-from-resonance points included), deterministic."""
+    rng = np.random.default_rng(20260214)
+    points = []
+    # Dimensional: hand-picked corners, then log-uniform random units.
+    hand = {
+        "series": [(7.0e-3, 1.2, 0.6, 1.0, 0.5, 0.0), (2.3e-2, 0.8, 0.3, 0.2, 1.5, 0.1),
+                   (1.15e-2, 2.0, 1.0, 5.0, 0.05, 0.0), (2.0, 0.3, 0.2, 1.3, 0.1, 0.3),
+                   (1.0e-4, 15.0, 0.8, 2.5, 5.0, 0.5), (3.0e-2, 1.0, 0.4, 0.5, 0.035, 0.2),
+                   (11.5e-3, 1.0, math.radians(30), 0.416 / (11.5e-3 * (2 * math.pi) ** 2),
+                    1.07e-3 * math.radians(30) / 11.5e-3, 0.1),
+                   (1.0e-2, 1.0, 0.5, 1.0, 0.03, 0.0)],
+        "parallel": [(7.0e-3, 1.2, 0.3, 1.0, 0.5, 0.0), (2.3e-2, 0.8, 0.1, 0.4, 6.0, 0.0),
+                     (2.0, 0.3, 0.8, 1.5, 0.1, 0.3), (1.0e-4, 15.0, 0.4, 0.6, 0.05, 0.5),
+                     (1.15e-2, 2.0, 0.2, 3.0, 0.07, 0.3), (1.0e-2, 1.0, 0.5, 1.0, 0.03, 0.0)],
+    }
+    counts = {"series": 20, "parallel": 14}
+    for kind in ("series", "parallel"):
+        rows = list(hand[kind])
+        for _ in range(counts[kind]):
+            inertia = math.exp(rng.uniform(math.log(1e-4), math.log(1.0)))
+            frequency = math.exp(rng.uniform(math.log(0.3), math.log(20.0)))
+            scale = rng.uniform(0.1, 1.2) if kind == "series" else rng.uniform(0.05, 1.0)
+            k_hat = math.exp(rng.uniform(math.log(0.2), math.log(5.0)))
+            c = math.exp(rng.uniform(math.log(0.03), math.log(3.0)))
+            loss = 0.0 if rng.uniform() < 0.25 else rng.uniform(0.0, 0.5)
+            rows.append((inertia, frequency, scale, k_hat, c, loss))
+        for row in rows:
+            points.append(dict(form="dimensional", kind=kind,
+                               params=_dimensional_from_canonical(kind, *row)))
+    # Non-dimensional: corners of the box, the insects' N, Bennett's stiffness, random.
+    hand_nd = [(0.3, 0.2, 0.0), (0.3, 5.0, 0.5), (30.0, 1.0, 0.0), (30.0, 5.0, 0.0),
+               (30.0, 0.2, 0.5), (10.0, 0.5, 0.0), (3.6, math.sqrt(1 + 4 / 3.6**2), 0.1),
+               (3.1, 1.0, 0.2), (1.0, 1.723, 0.0), (5.0, 1.2, 0.05)]
+    for kind, count in (("series", 14), ("parallel", 10)):
+        rows = list(hand_nd)
+        for _ in range(count):
+            rows.append((math.exp(rng.uniform(math.log(0.3), math.log(30.0))),
+                         math.exp(rng.uniform(math.log(0.2), math.log(5.0))),
+                         0.0 if rng.uniform() < 0.25 else rng.uniform(0.0, 0.5)))
+        for n, k_hat, loss in rows:
+            points.append(dict(form="nondimensional", kind=kind,
+                               params=dict(weis_fogh=n, reduced_stiffness=k_hat, loss=loss)))
+    return points
+
+
+# Points (indices into the point set, per form and kind) that get derivatives: damped (gamma > 0,
+# so that gamma has a two-sided difference) and away from the efficiency = 1 band.
+DERIVATIVE_POINTS = {("dimensional", "series"): [1, 5, 6], ("dimensional", "parallel"): [2, 3, 4],
+                     ("nondimensional", "series"): [4, 6, 9],
+                     ("nondimensional", "parallel"): [6, 7, 9]}
+
+
+# --- work units ----------------------------------------------------------------------------
+
+OBSERVABLES = ("gain", "phase", "efficiency", "amplitude", "work_aero", "work_structural",
+               "work_motor_net", "work_motor_positive", "weis_fogh", "reduced_stiffness",
+               "forcing_amplitude", "floquet_modulus")
+
+
+def job_point(point):
+    t = time.time()
+    base = solve(point["form"], point["kind"], point["params"])
+    tight = solve(point["form"], point["kind"], point["params"], tight=True)
+    error = {}
+    for key in OBSERVABLES:
+        if key in base:
+            diff = abs(base[key] - tight[key])
+            if key == "phase":
+                diff = abs(math.remainder(base[key] - tight[key], 2 * math.pi))
+            error[key] = diff
+    base = {k: v for k, v in base.items() if k in OBSERVABLES or k in ("pieces",
+                                                                        "period_residual")}
+    return dict(point, reference=base, error=error, seconds=time.time() - t)
+
+
+def job_derivative(args):
+    point, name, h_rel = args
+    params = point["params"]
+    value = params[name]
+    out = []
+    for sign in (1, -1):
+        p = dict(params)
+        p[name] = value * (1 + sign * h_rel)
+        r = solve(point["form"], point["kind"], p)
+        out.append({k: r[k] for k in ("gain", "efficiency") if k in r})
+    return point["index"], name, h_rel, out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--limit", type=int, default=None, help="first points only (testing)")
+    parser.add_argument("--no-derivatives", action="store_true")
+    args = parser.parse_args()
+    points = point_set()[: args.limit]
+    for i, p in enumerate(points):
+        p["index"] = i
+    t0 = time.time()
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = []
+        for r in pool.map(job_point, points):
+            results.append(r)
+            print(f"point {r['index']:3d} {r['form']:14s} {r['kind']:8s} {r['seconds']:6.1f} s",
+                  file=sys.stderr, flush=True)
+        derivatives = []
+        if not args.no_derivatives:
+            by_group = {}
+            for p in points:
+                by_group.setdefault((p["form"], p["kind"]), []).append(p)
+            tasks = []
+            for group, idx in DERIVATIVE_POINTS.items():
+                for j in idx:
+                    if j >= len(by_group.get(group, [])):
+                        continue
+                    point = by_group[group][j]
+                    names = (DIMENSIONAL_FIELDS[point["kind"]] if point["form"] == "dimensional"
+                             else NONDIMENSIONAL_FIELDS)
+                    for name in names:
+                        for m in (1, 2, 4):
+                            tasks.append((point, name, m * DERIVATIVE_STEP))
+            raw = {}
+            for index, name, h_rel, out in pool.map(job_derivative, tasks):
+                raw[(index, name, h_rel)] = out
+                print(f"derivative point {index} {name} h={h_rel:g}", file=sys.stderr,
+                      flush=True)
+    by_index = {r["index"]: r for r in results}
+    stated = {}
+    for r in results:
+        for k, v in r["error"].items():
+            ref = abs(r["reference"][k]) if k != "phase" else 1.0
+            rel = v / ref if ref > 0 else v
+            stated[k] = max(stated.get(k, 0.0), rel)
+    if not args.no_derivatives:
+        keys = sorted({(i, n) for i, n, _ in raw})
+        for index, name in keys:
+            point = by_index[index]
+            value = point["params"][name]
+            entry = dict(index=index, form=point["form"], kind=point["kind"], parameter=name,
+                         relative_steps=[DERIVATIVE_STEP * m for m in (1, 2, 4)])
+            for obs in ("gain", "efficiency"):
+                if obs not in raw[(index, name, DERIVATIVE_STEP)][0]:
+                    continue
+                d = []
+                for m in (1, 2, 4):
+                    plus, minus = raw[(index, name, m * DERIVATIVE_STEP)]
+                    d.append((plus[obs] - minus[obs]) / (2 * m * DERIVATIVE_STEP * value))
+                rich_1 = (4 * d[0] - d[1]) / 3
+                rich_2 = (4 * d[1] - d[2]) / 3
+                noise = 3 * stated[obs] * abs(point["reference"][obs]) / (
+                    DERIVATIVE_STEP * abs(value))
+                entry[obs] = dict(central=d, value=rich_1,
+                                  error=abs(rich_1 - rich_2) + noise)
+            derivatives.append(entry)
+    doc = dict(
+        description=("Independent scipy DOP853 reference of the spring-wing models; generated by "
+                     "tests/reference/generate.py (see its docstring)."),
+        rtol=RTOL, atol=ATOL, tight_rtol=TIGHT_RTOL, tight_atol_factor=TIGHT_ATOL_FACTOR,
+        stated_error=dict(sorted(stated.items()),
+                          note=("max over points of |run - tighter run|, relative to the value "
+                                "(phase: absolute, rad)")),
+        seconds=time.time() - t0,
+        points=[{k: r[k] for k in ("index", "form", "kind", "params", "reference", "error")}
+                for r in results],
+        derivatives=derivatives,
+    )
+    with open(OUT if args.limit is None else OUT + ".partial", "w") as f:
+        json.dump(doc, f, indent=1)
+    print(f"{len(results)} points, {len(derivatives)} derivative entries, "
+          f"{time.time() - t0:.0f} s; stated error {stated}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Exact derivatives (`jax.grad`, `jax.jvp`) against central differences of the scipy reference.
+
+The derivatives of gain and efficiency with respect to EVERY parameter of every model (inertia,
+stiffness, drag, loss, drive amplitude, frequency; N, K_hat, gamma) at three damped points per
+model kind are central differences of the independent scipy reference (not of the engine), stored
+in `tests/reference/points.json` with their own error estimate (Richardson extrapolation of the
+`h = 1e-3, 2e-3` relative steps; error = its difference from the `2e-3, 4e-3` extrapolation plus
+the reference's noise amplified by `1/h`, typically 1e-8 relative). The engine differentiates the
+periodic orbit by the implicit function theorem (Lynch et al., J. R. Soc. Interface 2021, model in
+`docs/model.md`); it must agree to `3 x` that error plus `ENGINE_RTOL` relative, the engine's own
+discretisation error carried to the derivative (its primal efficiency is good to 5e-8).
+
+All derivatives of one model kind come from one compiled `vmap` call per mode (`jax.jacrev`,
+i.e. `jax.grad` of each output through one shared reverse trace, and `jax.jvp` along one-hot
+parameter directions).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import pytest
+from reference import GROUPS, load, model_class
+
+import springwing_jax as sw
+
+ENGINE_RTOL = 1e-7
+
+
+def _entries(form, kind):
+    return [e for e in load()["derivatives"] if e["form"] == form and e["kind"] == kind]
+
+
+def _outputs(kind):
+    return ("gain", "efficiency") if kind == "series" else ("efficiency",)
+
+
+def _models(form, kind):
+    """The distinct derivative points of one kind, as one batched model; their fixture indices."""
+    entries = _entries(form, kind)
+    index = sorted({e["index"] for e in entries})
+    by_index = {p["index"]: p for p in load()["points"]}
+    names = list(by_index[index[0]]["params"])
+    fields = {k: jnp.asarray([by_index[i]["params"][k] for i in index], dtype=jnp.float64)
+              for k in names}
+    return model_class(form, kind)(**fields), index, names
+
+
+def _grad_fn(kind):
+    outs = _outputs(kind)
+
+    def values(model):
+        r = sw.solve_point(model)
+        return jnp.stack([getattr(r, o) for o in outs])
+
+    def grads(model):
+        # One reverse pass (vjp) per output; `jax.grad` of each output is a row of this.
+        rows = jax.jacrev(values)(model)
+        return {o: jax.tree.map(lambda g, i=i: g[i], rows) for i, o in enumerate(outs)}
+
+    return jax.jit(jax.vmap(grads))
+
+
+def _jvp_fn(kind, names):
+    """Tangents of gain and efficiency along each parameter: vmap over one-hot directions."""
+    outs = _outputs(kind)
+
+    def directional(model, j):
+        one_hot = jax.tree.map(jnp.zeros_like, model)
+        one_hot = eqx.tree_at(lambda m: [getattr(m, k) for k in names], one_hot,
+                              [jnp.where(j == i, 1.0, 0.0) for i in range(len(names))])
+        _, t = jax.jvp(sw.solve_point, (model,), (one_hot,))
+        return {o: getattr(t, o) for o in outs}
+
+    per_point = jax.vmap(directional, in_axes=(None, 0))
+    return jax.jit(jax.vmap(lambda m: per_point(m, jnp.arange(len(names)))))
+
+
+@pytest.fixture(scope="module", params=GROUPS, ids=["-".join(g) for g in GROUPS])
+def derivatives(request):
+    form, kind = request.param
+    model, index, names = _models(form, kind)
+    grads = jax.device_get(_grad_fn(kind)(model))
+    tangents = jax.device_get(_jvp_fn(kind, names)(model))
+    return form, kind, index, names, grads, tangents
+
+
+def _check(engine, entry, obs):
+    ref = entry[obs]
+    tol = 3 * ref["error"] + ENGINE_RTOL * abs(ref["value"])
+    assert abs(engine - ref["value"]) <= tol, (entry["index"], entry["parameter"], obs,
+                                               engine, ref["value"], tol)
+
+
+def test_every_parameter_has_a_reference(derivatives):
+    form, kind, index, names, *_ = derivatives
+    entries = _entries(form, kind)
+    assert len(index) >= 3
+    assert {(e["index"], e["parameter"]) for e in entries} == {(i, n) for i in index
+                                                               for n in names}
+
+
+def test_grad_against_reference_differences(derivatives):
+    form, kind, index, names, grads, _ = derivatives
+    for entry in _entries(form, kind):
+        row = index.index(entry["index"])
+        for obs in _outputs(kind):
+            _check(float(getattr(grads[obs], entry["parameter"])[row]), entry, obs)
+
+
+def test_jvp_against_reference_differences(derivatives):
+    form, kind, index, names, _, tangents = derivatives
+    for entry in _entries(form, kind):
+        row, col = index.index(entry["index"]), names.index(entry["parameter"])
+        for obs in _outputs(kind):
+            _check(float(tangents[obs][row, col]), entry, obs)
