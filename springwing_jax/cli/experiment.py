@@ -69,6 +69,9 @@ def analyze(
         help="Seconds of start-up transient to drop (default: the first third).")] = None,
     window: Annotated[str | None, typer.Option(
         help="Steady window START,END in seconds from the trial's start.")] = None,
+    simulate: Annotated[bool, typer.Option(
+        "--simulate/--no-simulate",
+        help="Add the engine's values at each fitted drive (simulated_*).")] = True,
     steps: StepsOpt = 16,
     overwrite: OverwriteOpt = False,
 ):
@@ -99,9 +102,10 @@ def analyze(
     except (ValueError, OutputError) as err:
         raise UserError(str(err)) from None
     config = solver_config(steps)
-    enable_compilation_cache()
+    if simulate:
+        enable_compilation_cache()
     try:
-        result = analyse(path, rig, options, fmt, config=config)
+        result = analyse(path, rig, options, fmt, config=config, simulate=simulate)
     except (TrialError, FolderError) as err:
         raise UserError(str(err)) from None
     write_dataset(result.dataset, out)

@@ -182,7 +182,7 @@ def _steady_window(trial, options):
             raise TrialError(f"{where}--discard {a:g} s is not shorter than the trial "
                              f"({duration:g} s)")
     inside = (t >= a) & (t <= b)
-    f0 = dominant_frequency(t[inside], kin.ph[inside]) if inside.sum() > 4 else math.nan
+    f0 = dominant_frequency(t[inside], kin.ph_raw[inside]) if inside.sum() > 4 else math.nan
     if not f0 > 0:
         raise TrialError(f"{where}too short: the steady window holds {int(inside.sum())} samples")
     if f0 >= options.cutoff:
@@ -193,6 +193,8 @@ def _steady_window(trial, options):
         return int(math.floor((b - a) * f + 1e-9))
 
     def too_short(f):
+        if math.isfinite(trial.frequency):  # the nominal drive: the estimate of a short
+            f = trial.frequency               # window is coarse
         need = options.min_periods / f
         if options.window is not None:
             rule = f"the --window must span at least {need:.3g} s"

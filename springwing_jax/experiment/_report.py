@@ -100,6 +100,10 @@ def _figure(record, key, label, path):
     sim = column("simulated")
     fig, ax = plt.subplots(figsize=(4.4, 4.2), constrained_layout=True)
     ax.plot(column("measured"), sim, "o", color="C0", label="smoothing-spline peak")
+    for r, x, y in zip(rows, column("measured"), sim):
+        if math.isfinite(x) and math.isfinite(y):
+            ax.annotate(f"{r['motor_amplitude']:g} deg", (x, y), textcoords="offset points",
+                        xytext=(4, -10), fontsize=7)
     ax.plot(column("measured_polyfit"), sim, "s", mfc="none", color="C1",
             label="5th-order polynomial peak")
     values = [v for v in column("measured") + column("measured_polyfit") + sim
@@ -113,6 +117,7 @@ def _figure(record, key, label, path):
     ax.set_aspect("equal")
     ax.set_xlabel(f"measured {label}")
     ax.set_ylabel(f"simulated {label}")
+    ax.set_title(f"{label.split(' (')[0]}: simulated against measured", fontsize=9)
     ax.legend(fontsize=8, loc="upper left")
     fig.savefig(path, dpi=130)
     plt.close(fig)
