@@ -2,7 +2,7 @@
 
 Every sweep run here has the same system, form, solver settings and chunk size (dimensional
 series, default `SolverConfig`, `chunk_size = 16`), so the chunk function is compiled once per
-process (`_run.chunk_solver` caches it) and shared with `test_plot.py`. Only the grid values and
+process (`_chunks.chunk_solver` caches it) and shared with `test_plot.py`. Only the grid values and
 sizes change between tests. The grid holds one undamped resonant point (`drag = loss = 0` at
 `f0 = sqrt(k/I) / 2 pi`), which has no periodic steady state and comes back NaN with
 `converged = False`, so the bit-for-bit comparisons also compare NaNs (`equal_nan`).
@@ -24,13 +24,13 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import zarr
 from helpers import assert_one_line_error, cli
 
 import springwing_jax as sw
 from springwing_jax.sweep import (
     SweepError,
-    _run,
+    SweepInterrupted,
+    _chunks,
     _store,
     load_sweep,
     open_results,
@@ -87,7 +87,7 @@ def assert_same_results(a, b):
 
 
 def done_markers(out):
-    return {int(p.name) for p in (_store.work_path(out) / "_done").iterdir()}
+    return {int(p.name) for p in (_store.work_path(out) / "done").iterdir()}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -130,15 +130,15 @@ def clean_zarr(spec, tmp_path_factory):
 
 @pytest.fixture
 def spy_solve_chunk(monkeypatch):
-    """Record the `start` of every chunk solved in this process."""
+    """Record the `start` of every chunk dispatched (solved) in this process."""
     starts = []
-    real = _run.solve_chunk
+    real = _chunks.dispatch
 
     def counting(spec, start):
         starts.append(start)
         return real(spec, start)
 
-    monkeypatch.setattr(_run, "solve_chunk", counting)
+    monkeypatch.setattr(_chunks, "dispatch", counting)
     return starts
 
 
@@ -147,11 +147,11 @@ def interrupt_on_write(monkeypatch, call):
     real = _store.WorkStore.write_chunk
     calls = []
 
-    def flaky(self, index, start, results):
+    def flaky(self, index, results):
         calls.append(index)
         if len(calls) == call:
             raise KeyboardInterrupt
-        return real(self, index, start, results)
+        return real(self, index, results)
 
     monkeypatch.setattr(_store.WorkStore, "write_chunk", flaky)
     return lambda: monkeypatch.setattr(_store.WorkStore, "write_chunk", real)
@@ -259,13 +259,11 @@ def test_dims_coords_units_and_attrs(clean_zarr, spec):
     for name, unit in units.items():
         assert ds[name].attrs["units"] == unit, name
     assert ds.efficiency.attrs["units"] == "1" and ds.work_aero.attrs["units"] == "J"
-    assert ds.converged.dtype == np.bool_ and ds.newton_steps.dtype == np.int32
+    assert ds.converged.dtype == np.bool_ and ds.iterations.dtype == np.int32
     assert json.loads(ds.attrs["sweep"]) == spec.to_dict()
     assert json.loads(ds.attrs["sweep"])["grid"]["frequency"][1] == F_RESONANT
     assert ds.attrs["springwing_jax_version"] == sw.__version__
-    default = sw.SolverConfig()
-    assert json.loads(ds.attrs["solver"]) == {
-        f: getattr(default, f) for f in ("steps", "rtol", "atol", "max_newton", "residual_tol")}
+    assert json.loads(ds.attrs["solver"]) == sw.SolverConfig().to_dict()
     assert ds.attrs["model"] == "series" and ds.attrs["form"] == "dimensional"
 
 
@@ -300,7 +298,7 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
     """The compiled function is called with arrays of exactly `chunk_size` (the last chunk is
     padded), whatever the grid size, and so compiles once for grids of any size."""
     calls = []
-    real = _run.chunk_solver
+    real = _chunks.chunk_solver
 
     def spy(*key):
         fn = real(*key)
@@ -312,7 +310,7 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
         call.compiled = fn
         return call
 
-    monkeypatch.setattr(_run, "chunk_solver", spy)
+    monkeypatch.setattr(_chunks, "chunk_solver", spy)
     small = spec
     large = parse_sweep(tomllib.loads(big_grid(25)))  # 500 points, 32 chunks
     for s in (small, large):
@@ -331,7 +329,7 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
         "frequency": {"linspace": [0.1, 10, 10_000]}}, "output": {"chunk_size": CHUNK}})
     assert huge.size == 10**8
     assert sum(v.size for v in huge.axes.values()) == 20_000
-    values, valid = _run.chunk_values(huge, huge.size - 5, CHUNK)
+    values, valid = _chunks.chunk_values(huge, huge.size - 5, CHUNK)
     assert valid == 5
     assert {k: v.shape for k, v in values.items()} == {
         k: (CHUNK,) for k in ("inertia", "stiffness", "drag", "loss", "motor_amplitude",
@@ -355,7 +353,7 @@ def test_zarr_output_of_unaligned_grid(tmp_path, capsys):
 
 
 def test_last_chunk_results_are_unpadded(spec):
-    result = _run.solve_chunk(spec, 48)
+    result = _chunks.solve_chunk(spec, 48)
     assert {len(v) for v in result.values()} == {spec.size - 48}
 
 
@@ -511,15 +509,16 @@ def test_resume_after_interrupt_equals_clean_run(tmp_path, monkeypatch, spec, re
                                                  spy_solve_chunk):
     out = tmp_path / "out.zarr"
     restore = interrupt_on_write(monkeypatch, call=3)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(SweepInterrupted):
         run_sweep(spec, out, progress=False)
     restore()
     assert not out.exists()
     partial = _store.work_path(out)
     assert done_markers(out) == {0, 1}
-    # One Zarr chunk per sweep chunk, so a chunk's write never touches another's data.
-    assert zarr.open_group(str(partial), mode="r")["efficiency"].chunks == (CHUNK,)
-    assert spy_solve_chunk == [0, 16, 32]
+    # One data file per sweep chunk, so a chunk's write never touches another's data.
+    assert {"0", "1"} <= set(os.listdir(partial / "chunks"))
+    # Chunk 3 may have been dispatched already (the next chunk computes while one is written).
+    assert spy_solve_chunk[:3] == [0, 16, 32]
 
     spy_solve_chunk.clear()
     ds = run_sweep(spec, out, resume=True, progress=False)
@@ -540,9 +539,10 @@ def test_cli_interrupt_then_resume(tmp_path, monkeypatch, capsys, sweep_file, re
     restore = interrupt_on_write(monkeypatch, call=2)
     code, stdout, err = cli(["sweep", sweep_file, "--out", out, "--no-progress"], capsys)
     restore()
-    assert code == 2, err
-    assert err.strip().splitlines()[-1].startswith("springwing: error: interrupted")
-    assert "--resume" in err.strip().splitlines()[-1] and "Traceback" not in err
+    assert code == 128 + signal.SIGINT, err
+    assert err.strip().splitlines()[-1] == (
+        "interrupted: 1 of 4 chunks done; run again with --resume"), err
+    assert "Traceback" not in err
     assert not out.exists() and done_markers(out) == {0}
 
     # Without --resume the unfinished store is not touched.
@@ -560,7 +560,7 @@ def test_cli_interrupt_then_resume(tmp_path, monkeypatch, capsys, sweep_file, re
 def test_resume_of_a_different_sweep_refused(tmp_path, monkeypatch, capsys, spec):
     out = tmp_path / "out.zarr"
     restore = interrupt_on_write(monkeypatch, call=2)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(SweepInterrupted):
         run_sweep(spec, out, progress=False)
     restore()
     other = tmp_path / "other.toml"
@@ -596,7 +596,7 @@ def test_kill_9_then_resume(tmp_path, spy_solve_chunk):
     spec = load_sweep(path)
     total = -(-spec.size // CHUNK)
     out = tmp_path / "kill.zarr"
-    done = _store.work_path(out) / "_done"
+    done = _store.work_path(out) / "done"
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         proc = subprocess.Popen([*_springwing_command(), "sweep", str(path), "--out", str(out),
@@ -662,7 +662,7 @@ def test_dask_shared_scheduler_two_sweeps():
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as other:
         held = other.submit(dict, key="springwing-chunk-0", pure=False,
-                            **_run.solve_chunk(theirs, 0))
+                            **_chunks.solve_chunk(theirs, 0))
         held.result()
         ds = run_sweep(mine, scheduler=cluster.scheduler_address, progress=False)
     assert_same_results(ds, run_sweep(mine, progress=False))

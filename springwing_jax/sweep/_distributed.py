@@ -24,12 +24,18 @@ keeps its own.
 import hashlib
 import json
 
-from ._run import solve_chunk
+import jax
+
+from .._cache import use_compilation_cache
+from ._chunks import solve_chunk
+
+
+class SchedulerError(ValueError):
+    """The dask scheduler cannot be reached (the CLI reports it as a bad `--scheduler`)."""
 
 
 def _cache_plugin():
     """A worker plugin that sets the client's compilation cache on each worker, or None."""
-    import jax
     from distributed.diagnostics.plugin import WorkerPlugin
 
     path = jax.config.jax_compilation_cache_dir
@@ -40,14 +46,15 @@ def _cache_plugin():
         name = "springwing-compilation-cache"
 
         def setup(self, worker):
-            from springwing_jax._cache import use_compilation_cache
-
             use_compilation_cache(path)  # an unwritable folder on a node: no cache there
 
     return CompilationCache()
 
 
-def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=None):
+def run_distributed(spec, todo, on_result, stop, *, scheduler=None, workers=None):
+    """Solve the chunks `todo` on a dask cluster; `on_result(index, arrays)` in this process as
+    each arrives, until `stop` is true. `distributed` is imported only here: it is slow to import
+    and only dask runs need it."""
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -56,7 +63,10 @@ def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=
                                dashboard_address=None)
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TypeError) as err:
+            raise SchedulerError(f"--scheduler: cannot connect to {scheduler!r} ({err})") from None
     plugin = _cache_plugin()
     if plugin is not None:
         client.register_plugin(plugin)
@@ -65,13 +75,13 @@ def run_distributed(spec, todo, on_result, *, progress, scheduler=None, workers=
     try:
         futures = {
             client.submit(solve_chunk, spec, start, key=f"springwing-{tag}-chunk-{index}",
-                          retries=3, pure=False): (index, start)
+                          retries=3, pure=False): index
             for index, start in todo
         }
         for future in as_completed(futures):
-            index, start = futures[future]
-            on_result(index, start, future.result())
-            progress.update(min(spec.chunk_size, spec.size - start))
+            if stop:
+                break
+            on_result(futures[future], future.result())
             future.release()
     finally:
         client.close()

@@ -23,6 +23,7 @@ it lies on the grid to within 1e-9 of a step (so `{ arange = [10, 65, 5] }` give
 unlike `numpy.arange`.
 """
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -30,11 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .._parameters import FORMS, MODELS, NONNEGATIVE, UNITS, parameter_names
+from .._parameters import FORMS, MODELS, NONNEGATIVE, parameter_names
+from .._steady import SolverConfig
+from ._analyses import ANALYSES
 
 TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output")
-SOLVER_KEYS = {"steps": int, "rtol": float, "atol": float, "max_newton": int,
-               "residual_tol": float}
+# The `[solver]` table takes the `SolverConfig` fields, each of its default's type.
+SOLVER_KEYS = {f.name: type(f.default) for f in dataclasses.fields(SolverConfig)}
 OUTPUT_KEYS = {"chunk_size": int}
 DEFAULT_CHUNK = 8192
 MAX_POINTS = 10**9
@@ -181,8 +184,6 @@ def parse_sweep(data, source=""):
     grid = data["grid"]
     if not isinstance(grid, dict):
         raise SweepError("grid: expected a table")
-    from ._analyses import ANALYSES
-
     analysis = data.get("analysis", "steady_state")
     if analysis not in ANALYSES:
         raise SweepError(f"analysis: must be one of {', '.join(ANALYSES)}, got {analysis!r}")
@@ -223,8 +224,6 @@ def parse_sweep(data, source=""):
     if spec.size > MAX_POINTS:
         raise SweepError(f"grid: {spec.size} points is more than the limit of {MAX_POINTS}")
     try:
-        from .._steady import SolverConfig
-
         SolverConfig(**solver)
     except ValueError as err:
         raise SweepError(str(err)) from None
@@ -247,6 +246,3 @@ def load_sweep(path):
     except tomllib.TOMLDecodeError as err:
         raise SweepError(f"{path}: invalid TOML ({err})") from None
     return parse_sweep(data, source=text)
-
-
-__all__ = ["SweepSpec", "SweepError", "parse_sweep", "load_sweep", "UNITS"]

@@ -1,264 +1,257 @@
-"""Chunked sweep execution: flatten the grid, pad to a fixed chunk, `jit(vmap(point))` per chunk.
+"""Running a sweep: chunks solved in order, written to the durable work store as they finish.
 
-Every chunk has the same shape (the last one is padded by repeating its final point), so the
-compiled function is reused across chunks and across sweeps of the same chunk size. Memory is
-bounded by the chunk size: only one chunk of parameters and results exists at a time.
+In process, the next chunk is dispatched before the current one is collected, and a writer
+thread stores finished chunks, so the solver computes while the disk writes. With a dask
+cluster the workers solve and the client writes. Either way one process writes, holding the
+output's lock, and `SIGINT`/`SIGTERM` stop the run between chunks, keeping every finished one.
 """
 
-import functools
-import json
+import collections
+import queue
+import signal
+import sys
+import threading
+from pathlib import Path
 
-import jax
 import numpy as np
-import xarray as xr
 
-from .._parameters import UNITS, make_model
-from .._point import solve_point
-from .._steady import SolverConfig
-from ._analyses import analysis_solver, variables
+from . import _chunks
+from ._distributed import run_distributed
 from ._progress import Progress
-from ._store import WorkStore, check_output, fingerprint, remove, work_path
-
-VARIABLES = {
-    "wing_amplitude": ("rad", "first-harmonic wing amplitude th0"),
-    "phase": ("rad", "phase of th ~ th0 sin(w t + psi) relative to the drive"),
-    "gain": ("1", "kinematic gain G_K = th0 / ph0"),
-    "efficiency": ("1", "dynamic efficiency W_aero / W_motor+ (rectified power)"),
-    "weis_fogh": ("1", "Weis-Fogh number N = I / (Gamma th0)"),
-    "reduced_stiffness": ("1", "reduced stiffness K_hat = k / (I w^2)"),
-    "forcing_amplitude": ("1", "non-dimensional forcing: ph0/th0 (series), T0/(I th0 w^2)"),
-    "work_aero": ("J", "aerodynamic work per period"),
-    "work_structural": ("J", "structural (hysteretic) work per period"),
-    "work_motor_net": ("J", "net motor work per period"),
-    "work_motor_positive": ("J", "rectified positive motor work per period"),
-    "energy_residual": ("1", "(W_motor_net - W_aero - W_struct) / W_motor_net"),
-    "converged": ("1", "steady-state solve converged"),
-    "residual": ("1", "periodicity residual of the shooting solve (canonical units)"),
-    "newton_steps": ("1", "quasi-Newton (Broyden) iterations of the shooting solve"),
-}
+from ._store import (
+    StoreFault,
+    WorkStore,
+    acquire,
+    check_output,
+    dataset,
+    finalize,
+    open_results,
+    remove,
+    work_path,
+)
 
 
-def _variables(spec):
-    if spec.analysis == "steady_state":
-        return {n: v[:2] for n, v in VARIABLES.items()}
-    return {n: v[:2] for n, v in variables(spec.analysis).items()}
+class SweepInterrupted(Exception):
+    """A sweep stopped by a signal; every finished chunk is kept for `--resume`."""
+
+    def __init__(self, signum, done, total):
+        self.signum, self.done, self.total = signum, done, total
+        super().__init__(
+            f"interrupted: {done} of {total} chunks done; run again with --resume")
 
 
-def output_variables(spec):
-    """Names and dtypes of the data variables a sweep writes."""
-    # A result that is also a coordinate (N and K_hat of a non-dimensional grid: equal to the
-    # inputs by construction) is not written twice.
-    coords = set(spec.axes) | set(spec.scalars)
-    if spec.analysis != "steady_state":
-        return {n: v[2] for n, v in variables(spec.analysis).items() if n not in coords}
-    names = [n for n in VARIABLES
-             if not (n == "gain" and spec.model == "parallel") and n not in coords]
-    dtypes = {n: np.float64 for n in names}
-    dtypes["converged"] = np.bool_
-    dtypes["newton_steps"] = np.int32
-    return dtypes
+class _Stop:
+    """Set by SIGINT/SIGTERM: the run stops dispatching and keeps what it has finished."""
+
+    def __init__(self):
+        self.signum = None
+
+    def __bool__(self):
+        return self.signum is not None
 
 
-@functools.cache
-def chunk_solver(model, form, solver_items):
-    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process)."""
-    config = SolverConfig(**dict(solver_items))
+class _stop_on_signals:
+    """Turn SIGINT and SIGTERM into `stop` for the duration (main thread only). The first signal
+    restores the previous handlers, so a second one acts at once."""
 
-    @jax.jit
-    def run(values):
-        system = make_model(model, form, values)
-        return jax.vmap(lambda m: solve_point(m, config))(system)
+    def __init__(self, stop):
+        self.stop, self.previous = stop, {}
 
-    return run
+    def _handler(self, signum, frame):
+        self.stop.signum = signum
+        self._restore()
 
+    def _restore(self):
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous = {}
 
-def chunk_values(spec, start, chunk_size):
-    """Parameter values (user units) of flat points `start ... start + chunk_size - 1`, padded."""
-    n = spec.size
-    idx = np.minimum(np.arange(start, start + chunk_size), n - 1)
-    multi = np.unravel_index(idx, spec.shape) if spec.shape else ()
-    values = {k: v[i] for (k, v), i in zip(spec.axes.items(), multi)}
-    for k, v in spec.scalars.items():
-        values[k] = np.full(chunk_size, v)
-    return values, min(chunk_size, n - start)
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self.previous[signum] = signal.signal(signum, self._handler)
+        return self
 
-
-def solve_chunk(spec, start):
-    """Solve one chunk in this process; returns numpy arrays of the valid (unpadded) points."""
-    values, valid = chunk_values(spec, start, spec.chunk_size)
-    solver_items = tuple(sorted(spec.solver.items()))
-    if spec.analysis == "steady_state":
-        fn = chunk_solver(spec.model, spec.form, solver_items)
-    else:
-        fn = analysis_solver(spec.analysis, spec.model, spec.form, solver_items)
-    result = jax.device_get(fn(values))
-    out = {}
-    for name, dtype in output_variables(spec).items():
-        out[name] = np.asarray(getattr(result, name))[:valid].astype(dtype)
-    return out
+    def __exit__(self, *exc):
+        self._restore()
 
 
-def _attrs(spec, version):
-    from .. import __version__
+class _Writer:
+    """Stores finished chunks on a thread of its own; its faults are raised in the caller."""
 
-    config = SolverConfig(**spec.solver)
-    solver = {f: getattr(config, f) for f in ("steps", "rtol", "atol", "max_newton",
-                                              "residual_tol")}
-    return {
-        "title": f"springwing-jax {spec.analysis} sweep: {spec.form} {spec.model} system",
-        "analysis": spec.analysis,
-        "model": spec.model,
-        "form": spec.form,
-        "sweep": json.dumps(spec.to_dict()),
-        "sweep_file": spec.source,
-        "springwing_jax_version": version or __version__,
-        "solver": json.dumps(solver),
-        "integrator": "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period",
-        "dimensions": "one per swept parameter (list or range); numbers are scalar coordinates",
-    }
+    def __init__(self, store, progress):
+        self.store, self.progress = store, progress
+        self.queue = queue.Queue(maxsize=2)
+        self.error = None
+        self.thread = threading.Thread(target=self._loop, name="springwing-writer", daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        while (item := self.queue.get()) is not None:
+            if self.error is not None:
+                continue
+            index, results = item
+            try:
+                self.store.write_chunk(index, results)
+            except BaseException as err:  # noqa: BLE001 - handed to the caller
+                self.error = err
+                continue
+            self.progress.update(len(next(iter(results.values()))))
+
+    def _raise(self):
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
+
+    def __call__(self, index, results):
+        while True:
+            self._raise()
+            try:
+                self.queue.put((index, results), timeout=0.1)
+                return
+            except queue.Full:
+                pass
+
+    def close(self):
+        """Write what is queued, stop the thread, and raise its fault if it met one."""
+        if self.thread.is_alive():
+            self.queue.put(None)
+            self.thread.join()
+        self._raise()
 
 
-def _dataset(spec, arrays):
-    """Labelled Dataset from flat arrays (numpy or dask) of length `spec.size`."""
-    dims = tuple(spec.axes)
-    coords = {k: (k, v, {"units": UNITS[k]}) for k, v in spec.axes.items()}
-    for k, v in spec.scalars.items():
-        coords[k] = ((), v, {"units": UNITS[k]})
-    data = {}
-    meta = _variables(spec)
-    for name, arr in arrays.items():
-        units, long_name = meta[name]
-        if name.startswith("work_") and spec.form == "nondimensional":
-            units = "I w^2 th0^2"
-        if arr.shape != spec.shape:
-            arr = arr.reshape(spec.shape)
-        data[name] = (dims, arr, {"units": units, "long_name": long_name})
-    return xr.Dataset(data, coords=coords)
+def _run_local(spec, todo, on_result, stop):
+    pending = collections.deque()
+    for index, start in todo:
+        if stop:
+            return
+        pending.append((index, _chunks.dispatch(spec, start)))
+        if len(pending) > 1:
+            i, handle = pending.popleft()
+            on_result(i, _chunks.collect(spec, handle))
+    while pending and not stop:
+        i, handle = pending.popleft()
+        on_result(i, _chunks.collect(spec, handle))
 
 
-def _chunks(spec):
-    return [(i, i * spec.chunk_size) for i in range(-(-spec.size // spec.chunk_size))]
-
-
-def _run_chunks(spec, todo, on_result, *, progress, scheduler=None, workers=None):
+def _run_chunks(spec, todo, on_result, stop, scheduler, workers):
     if scheduler is None and workers is None:
-        for index, start in todo:
-            on_result(index, start, solve_chunk(spec, start))
-            progress.update(min(spec.chunk_size, spec.size - start))
-        return
-    from ._distributed import run_distributed
+        _run_local(spec, todo, on_result, stop)
+    else:
+        run_distributed(spec, todo, on_result, stop, scheduler=scheduler, workers=workers)
 
-    run_distributed(spec, todo, on_result, progress=progress, scheduler=scheduler,
-                    workers=workers)
+
+def _stderr(message):
+    print(message, file=sys.stderr, flush=True)
 
 
 def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
-              scheduler=None, workers=None):
+              scheduler=None, workers=None, log=None):
     """Run a validated sweep; return the labelled `xarray.Dataset`.
 
     **Arguments:**
 
     - `spec`: a `SweepSpec` (from `load_sweep` / `parse_sweep`).
-    - `out`: optional output path ending in `.zarr` or `.nc`; results are streamed to it chunk
+    - `out`: optional output path ending in `.zarr` or `.nc`; results are stored durably chunk
       by chunk and the Dataset returned is opened from it. Without `out` everything stays in
       memory.
-    - `resume`: finish an interrupted sweep at `out`, recomputing only unfinished chunks.
-    - `overwrite`: replace an existing output.
-    - `progress`: `True`/`False` to force the progress line; default: only on a terminal.
+    - `resume`: finish an interrupted sweep at `out`, recomputing only unfinished or damaged
+      chunks; on a finished `out`, do nothing.
+    - `overwrite`: replace an existing output (once the new one is complete).
+    - `progress`: `True`/`False` to force progress reports on or off; default on (a redrawn
+      line on a terminal, a line every 10% or 60 s otherwise).
     - `scheduler`, `workers`: farm chunks to a dask.distributed cluster at that address, or to
       a local cluster of `workers` processes.
-    """
-    from .. import __version__
+    - `log`: where one-line notes go (`recomputed 1 damaged chunk`, ...); default stderr.
 
-    todo = _chunks(spec)
-    bar = Progress(spec.size, enabled=progress)
-    variables = output_variables(spec)
+    **Raises:** `StoreError` (bad output path, exit 2 in the CLI), `StoreBusy` (another sweep
+    is writing `out`), `StoreFault` (a filesystem fault while running; finished chunks are
+    kept), `SweepInterrupted` (SIGINT or SIGTERM; finished chunks are kept).
+    """
+    log = log or _stderr
+    todo = _chunks.chunk_starts(spec)
+    bar = Progress(spec.size, len(todo), enabled=progress)
     if out is None:
         parts = {}
-        _run_chunks(spec, todo, lambda i, s, r: parts.__setitem__(i, r), progress=bar,
-                    scheduler=scheduler, workers=workers)
-        bar.close()
-        arrays = {n: np.concatenate([parts[i][n] for i, _ in todo]) for n in variables}
-        ds = _dataset(spec, arrays)
-        ds.attrs.update(_attrs(spec, __version__))
-        return ds
 
-    from pathlib import Path
+        def keep(index, results):
+            parts[index] = results
+            bar.update(len(next(iter(results.values()))))
+
+        try:
+            _run_chunks(spec, todo, keep, _Stop(), scheduler, workers)
+        finally:
+            bar.close()
+        names = _chunks.output_variables(spec)
+        return dataset(spec, {n: np.concatenate([parts[i][n] for i, _ in todo]) for n in names})
 
     out = Path(out)
     check_output(out, resume=resume, overwrite=overwrite)
-    partial = work_path(out)
-    if overwrite:
-        remove(out)
-        remove(partial)
-    if resume and out.exists() and not partial.exists():
-        return _open(out)  # already complete
-    fp = fingerprint(spec.to_dict(), __version__)
-    store = WorkStore.open(partial, fingerprint=fp) if resume and partial.exists() else None
-    n_padded = len(todo) * spec.chunk_size
-    if store is None:
-        store = WorkStore.create(partial, fingerprint=fp, n_padded=n_padded,
-                                 chunk_size=spec.chunk_size, variables=variables)
-    done = store.done_chunks()
-    remaining = [(i, s) for i, s in todo if i not in done]
-    bar.skip(sum(min(spec.chunk_size, spec.size - s) for i, s in todo if i in done))
+    lock, created = acquire(out)
     try:
-        _run_chunks(spec, remaining, store.write_chunk, progress=bar, scheduler=scheduler,
-                    workers=workers)
+        return _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite,
+                           scheduler, workers)
     finally:
-        bar.close()
-    _finalize(spec, store, out, __version__)
-    remove(partial)
-    return _open(out)
+        lock.release()
 
 
-def _finalize(spec, store, out, version):
-    import dask.array as da
-
-    arrays = {}
-    chunks = _uniform_chunks(spec.shape)
-    for name, dtype in output_variables(spec).items():
-        # Native byte order: netCDF4 rejects the explicit little-endian dtype zarr reports.
-        flat = da.from_zarr(store.array(name))[: spec.size].astype(np.dtype(dtype))
-        # Zarr needs uniform chunks; reshaping the flat chunks onto the grid does not give them.
-        arrays[name] = flat.reshape(spec.shape).rechunk(chunks) if spec.shape else flat
-    ds = _dataset(spec, arrays)
-    ds.attrs.update(_attrs(spec, version))
-    tmp = out.with_name(out.name + ".tmp")
-    remove(tmp)
-    if out.suffix == ".zarr":
-        ds.to_zarr(str(tmp), mode="w", consolidated=False)
+def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, scheduler,
+                workers):
+    partial = work_path(out)
+    if resume and out.exists():
+        remove(partial)  # ours (just made), or left by a run stopped after its final rename
+        log(f"{out} is already complete; nothing to do")
+        return open_results(out)
+    store = None
+    if not created and not overwrite:
+        store = WorkStore.open(partial, spec)  # a different sweep's store: StoreError
+        if store is not None and not resume:
+            check_output(out, resume=False, overwrite=False)  # appeared meanwhile: refuse
+    damaged = []
+    if store is None:
+        store = WorkStore.create(partial, spec)
+        done = set()
     else:
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="endian-ness")
-            ds.to_netcdf(str(tmp))
-    remove(out)
-    tmp.rename(out)
-
-
-def _uniform_chunks(shape, limit=2**20):
-    """Chunk shape for the final store: trailing dimensions whole, at most `limit` elements."""
-    chunks = []
-    room = limit
-    for n in reversed(shape):
-        take = max(1, min(n, room))
-        chunks.append(take)
-        room = max(1, room // n) if take == n else 1
-    return tuple(reversed(chunks))
-
-
-def _open(out):
-    from pathlib import Path
-
-    out = Path(out)
-    if out.suffix == ".zarr":
-        return xr.open_zarr(str(out), consolidated=False)
-    return xr.open_dataset(str(out))
-
-
-def open_results(path):
-    """Open a sweep's results (Zarr or netCDF) as an `xarray.Dataset`."""
-    return _open(path)
-
+        marked = store.marked_chunks()
+        damaged = [i for i in sorted(marked) if i < len(todo) and not store.verify_chunk(i)]
+        for i in damaged:
+            store.discard_marker(i)
+        done = marked - set(damaged)
+    remaining = [(i, s) for i, s in todo if i not in done]
+    bar.skip(sum(store._size(i) for i in done), len(done))
+    stop = _Stop()
+    with _stop_on_signals(stop):
+        try:
+            writer = _Writer(store, bar)
+            try:
+                try:
+                    _run_chunks(spec, remaining, writer, stop, scheduler, workers)
+                except KeyboardInterrupt:
+                    stop.signum = signal.SIGINT
+            finally:
+                bar.close()
+                writer.close()
+        except KeyboardInterrupt:
+            stop.signum = signal.SIGINT
+        except StoreFault as err:
+            saved = len(store.marked_chunks())
+            raise StoreFault(err.errno, f"{err}; {saved} of {len(todo)} chunks are saved in "
+                                        f"{partial}: fix this and run again with --resume"
+                             ) from None
+        if stop:
+            raise SweepInterrupted(stop.signum, len(store.marked_chunks()), len(todo))
+        # A signal from here on is noted and ignored: finishing takes seconds, not chunks.
+        try:
+            finalize(store, out)
+        except StoreFault as err:
+            raise StoreFault(err.errno, f"{err}; all {len(todo)} chunks are saved in "
+                                        f"{partial}: fix this and run again with --resume"
+                             ) from None
+    try:
+        remove(partial)
+    except OSError as err:
+        log(f"warning: {out} is complete but {partial} could not be removed ({err.strerror})")
+    if damaged:
+        log(f"recomputed {len(damaged)} damaged chunk{'s' if len(damaged) > 1 else ''} "
+            "(data that did not match its checksum)")
+    return open_results(out)

@@ -1,27 +1,67 @@
-"""Resumable result storage.
+"""Durable, resumable result storage, and the final labelled Dataset.
 
-While a sweep runs, results go to a work store `OUT.partial/` beside the output: a Zarr group of
-flat arrays (one per variable, one Zarr chunk per sweep chunk) and a `_done/` folder with one
-empty marker file per finished chunk, created only after that chunk's data is written. A sweep
-killed at any moment (kill -9 included) leaves every marked chunk complete; an unmarked chunk is
-simply recomputed. When all chunks are done the flat arrays are reshaped onto the grid's
-dimensions and written to `OUT.tmp`, which is renamed to `OUT` (Zarr `.zarr` or netCDF `.nc`),
-and the work store is removed. The final output therefore appears whole or not at all.
+While a sweep runs, results go to a work store `OUT.partial/` beside the output:
+
+```
+OUT.partial/
+  lock          the writer's pid; an exclusive `fcntl.flock` on it is held for the whole run
+  sweep.json    the resolved sweep, package version and variables (what `--resume` checks)
+  chunks/I      chunk I's values: each variable's valid points in turn, raw native bytes
+  done/I        chunk I's marker: its number of points and a CRC-32 of each variable's bytes
+  final.zarr    (or final.nc) the finished Dataset, just before it is renamed to OUT
+```
+
+A chunk's data file is fsynced, and its directory entry too, before its marker is written (to
+a temporary name, fsynced, renamed, and the `done/` directory fsynced): a marker on disk always
+means that chunk's data is on disk. A sweep stopped at any moment (power loss and `kill -9`
+included) keeps every marked chunk; `--resume` recomputes the unmarked ones and any whose data no
+longer matches its marker's checksums (a torn or truncated file). When every chunk is done, the
+final N-D Dataset is written block by block (never assembled in memory) to `final.zarr` or
+`final.nc`, read back and checked against the markers, fsynced and renamed to `OUT`; then the
+work store is removed. The output therefore appears whole and checked, or not at all.
+
+The lock is released by the kernel when the process ends, however it ends, so a killed sweep
+leaves no stale lock; a second sweep writing to the same output fails at once.
 """
 
+import errno
+import fcntl
 import json
 import os
 import shutil
+import warnings
+import zlib
 from pathlib import Path
 
+import dask
+import dask.array as da
 import numpy as np
-import zarr
+import xarray as xr
+
+from .. import __version__
+from .._parameters import UNITS
+from .._steady import SolverConfig
+from ._chunks import chunk_starts, output_variables
 
 SUFFIXES = (".zarr", ".nc")
+FINAL_BLOCK = 2**20  # elements per block of the final arrays
 
 
 class StoreError(ValueError):
-    """A problem with the output path (exists, wrong suffix, mismatching resume)."""
+    """A problem with the output path found before any work (exit status 2)."""
+
+
+class StoreBusy(StoreError):
+    """Another sweep holds the output's lock."""
+
+
+class StoreFault(OSError):
+    """A filesystem fault met while running (exit status 1); the work store stays resumable.
+
+    `StoreFault(errno, message)`: `str()` is the one-line message."""
+
+    def __str__(self):
+        return self.strerror
 
 
 def work_path(out):
@@ -29,88 +69,547 @@ def work_path(out):
     return out.with_name(out.name + ".partial")
 
 
+def fault(err, what, path):
+    """A `StoreFault` in one line: what could not be done, where (the file the error names, or
+    `path`), and why."""
+    cause = err.strerror or str(err) or type(err).__name__
+    return StoreFault(err.errno, f"cannot {what} {err.filename or path}: {cause}")
+
+
+# ------------------------------------------------------------------------------ output checks
+
+
 def check_output(out, *, resume, overwrite):
-    """Validate the output path before any work starts."""
+    """Validate the output path before any work starts; touches nothing.
+
+    Raises `StoreError` (a bad path, an existing output or unfinished sweep without `--resume` or
+    `--overwrite`) or `StoreBusy` (another sweep is writing it).
+    """
     out = Path(out)
     if out.suffix not in SUFFIXES:
         raise StoreError(f"--out: {out} must end in .zarr (Zarr) or .nc (netCDF)")
     if resume and overwrite:
         raise StoreError("--resume and --overwrite exclude each other")
-    if not out.parent.exists():
-        raise StoreError(f"--out: folder {out.parent} does not exist")
+    parent = out.parent
+    if not parent.exists():
+        raise StoreError(f"--out: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise StoreError(f"--out: {parent} is not a folder")
     partial = work_path(out)
-    if overwrite:
-        return
-    if out.exists() and not resume:
+    if partial.exists() or partial.is_symlink():
+        if not partial.is_dir():
+            raise StoreError(f"--out: {partial} exists and is not a work folder (remove it)")
+        holder = lock_holder(partial)
+        if holder is not None:
+            raise StoreBusy(busy_message(out, holder))
+        if not (resume or overwrite):
+            raise StoreError(
+                f"--out: an unfinished sweep is stored at {partial} (use --resume or --overwrite)"
+            )
+    if (out.exists() or out.is_symlink()) and not (resume or overwrite):
         raise StoreError(f"--out: {out} exists (use --resume to finish it or --overwrite)")
-    if partial.exists() and not resume:
-        raise StoreError(
-            f"--out: an unfinished sweep is stored at {partial} (use --resume or --overwrite)"
-        )
+
+
+def busy_message(out, pid):
+    return f"{out} is being written by another sweep (pid {pid})"
+
+
+# ------------------------------------------------------------------------------------ the lock
+
+
+def _read_pid(fd):
+    try:
+        return os.pread(fd, 32, 0).decode().strip() or "unknown"
+    except (OSError, UnicodeDecodeError):
+        return "unknown"
+
+
+def lock_holder(partial):
+    """The pid holding `partial`'s lock, or None when nobody does. Creates nothing."""
+    try:
+        fd = os.open(Path(partial) / "lock", os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _read_pid(fd)
+    finally:
+        os.close(fd)
+    return None
+
+
+def fsync_dir(path):
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+class Lock:
+    """The exclusive lock of one work store, held by an open file descriptor."""
+
+    def __init__(self, path, fd):
+        self.path, self.fd = Path(path), fd
+
+    def release(self):
+        if self.fd is not None:
+            os.close(self.fd)  # closing the last descriptor releases the flock
+            self.fd = None
+
+
+def _create_locked(partial):
+    """Create `partial` holding a locked lock file, atomically (a new folder renamed into place),
+    so no other process ever sees it unlocked. Returns the `Lock`, or None if it exists."""
+    new = partial.with_name(f"{partial.name}.{os.getpid()}.new")
+    shutil.rmtree(new, ignore_errors=True)
+    os.mkdir(new)
+    fd = os.open(new / "lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        os.fsync(fd)
+        try:
+            os.rename(new, partial)
+        except OSError as err:
+            if err.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.EISDIR, errno.ENOTDIR):
+                raise
+            os.close(fd)
+            shutil.rmtree(new, ignore_errors=True)
+            return None
+    except BaseException:
+        if fd is not None:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        shutil.rmtree(new, ignore_errors=True)
+        raise
+    fsync_dir(partial.parent)
+    return Lock(partial / "lock", fd)
+
+
+def acquire(out):
+    """Lock `OUT.partial` for this process, creating it if needed.
+
+    **Returns:** `(lock, created)`. Raises `StoreBusy` naming the holder's pid if another
+    process holds it, `StoreFault` if the folder cannot be created.
+    """
+    partial = work_path(out)
+    for _ in range(100):
+        if not (partial.exists() or partial.is_symlink()):
+            try:
+                lock = _create_locked(partial)
+            except OSError as err:
+                raise StoreFault(err.errno, f"cannot create {partial}: {err.strerror}") from None
+            if lock is not None:
+                return lock, True
+            continue
+        if not partial.is_dir():
+            raise StoreError(f"--out: {partial} exists and is not a work folder (remove it)")
+        path = partial / "lock"
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:
+            continue  # the folder went away meanwhile (its sweep finished)
+        except OSError as err:
+            raise StoreFault(err.errno, f"cannot lock {path}: {err.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = _read_pid(fd)
+            os.close(fd)
+            raise StoreBusy(busy_message(out, pid)) from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # locked a file its owner had just removed: start over
+            os.close(fd)
+            continue
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        except OSError:
+            pass  # a read-only store can still be locked and resumed-checked
+        return Lock(path, fd), False
+    raise StoreError(f"--out: could not lock {partial}")  # pragma: no cover
 
 
 def remove(path):
     path = Path(path)
-    if path.is_dir():
+    if path.is_dir() and not path.is_symlink():
         shutil.rmtree(path)
-    elif path.exists():
+    elif path.exists() or path.is_symlink():
         path.unlink()
 
 
+def _write_all(fd, buffer):
+    view = memoryview(buffer).cast("B")
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _write_durably(path, data):
+    """Write `data` to `path` and fsync it (not its directory)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        for buffer in data:
+            _write_all(fd, buffer)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _replace_durably(path, text):
+    """Atomically replace `path` by a file holding `text`; durable when it returns."""
+    tmp = path.with_name(path.name + ".tmp")
+    _write_durably(tmp, [text.encode()])
+    os.rename(tmp, path)
+    fsync_dir(path.parent)
+
+
+def crc32(values):
+    return zlib.crc32(memoryview(np.ascontiguousarray(values)).cast("B"))
+
+
+# ------------------------------------------------------------------------------ the work store
+
+
 class WorkStore:
-    """The flat, chunked, resumable store of one sweep's results."""
+    """The flat, chunked, durable store of one sweep's results."""
 
-    def __init__(self, path, group):
+    def __init__(self, path, spec):
         self.path = Path(path)
-        self.group = group
+        self.spec = spec
+        self.variables = {n: np.dtype(o.dtype) for n, o in output_variables(spec).items()}
+        self.chunks = self.path / "chunks"
+        self.done = self.path / "done"
 
     @classmethod
-    def create(cls, path, *, fingerprint, n_padded, chunk_size, variables):
-        """Start a fresh work store. `variables` maps name -> numpy dtype."""
-        path = Path(path)
-        remove(path)
-        group = zarr.open_group(str(path), mode="w")
-        for name, dtype in variables.items():
-            fill = np.nan if np.dtype(dtype).kind == "f" else 0
-            group.create_array(name, shape=(n_padded,), chunks=(chunk_size,), dtype=dtype,
-                               fill_value=fill)
-        (path / "_done").mkdir()
-        # Written last: a store without its fingerprint is an aborted creation, not resumable.
-        group.attrs["fingerprint"] = fingerprint
-        return cls(path, group)
-
-    @classmethod
-    def open(cls, path, *, fingerprint):
-        """Reopen a work store for `--resume`; refuse one made by a different sweep."""
-        path = Path(path)
+    def create(cls, path, spec):
+        """Start a fresh work store in the (locked) folder `path`, emptying it but for its lock."""
+        store = cls(path, spec)
         try:
-            group = zarr.open_group(str(path), mode="r+")
-            stored = group.attrs.get("fingerprint")
-        except Exception:  # noqa: BLE001 - any unreadable store is not resumable
-            stored = None
-        if stored is None:
+            for entry in store.path.iterdir():
+                if entry.name != "lock":
+                    remove(entry)
+            store.chunks.mkdir()
+            store.done.mkdir()
+            # Written last: a store without its description is an aborted creation.
+            _replace_durably(store.path / "sweep.json", fingerprint(spec))
+        except OSError as err:
+            raise fault(err, "create", store.path) from None
+        return store
+
+    @classmethod
+    def open(cls, path, spec):
+        """Reopen a work store for `--resume`; None if it was never fully created. Raises
+        `StoreError` for one made by a different sweep."""
+        store = cls(path, spec)
+        try:
+            stored = (store.path / "sweep.json").read_text()
+        except (OSError, UnicodeDecodeError):
             return None
-        if stored != fingerprint:
+        if not (store.chunks.is_dir() and store.done.is_dir()):
+            return None
+        if stored != fingerprint(spec):
             raise StoreError(
                 f"--resume: {path} was started by a different sweep or solver settings "
                 "(use --overwrite to start again)"
             )
-        return cls(path, group)
+        return store
 
-    def done_chunks(self):
-        return {int(p.name) for p in (self.path / "_done").iterdir() if p.name.isdigit()}
+    # ---- chunks
 
-    def write_chunk(self, index, start, results):
-        stop = start + len(next(iter(results.values())))
-        for name, values in results.items():
-            self.group[name][start:stop] = values
-        marker = self.path / "_done" / str(index)
-        fd = os.open(marker, os.O_CREAT | os.O_WRONLY, 0o644)
-        os.close(fd)
+    def _size(self, index):
+        return min(self.spec.chunk_size, self.spec.size - index * self.spec.chunk_size)
 
-    def array(self, name):
-        return self.group[name]
+    def write_chunk(self, index, results):
+        """Store one chunk durably: data, fsync, then its marker (atomic, fsynced)."""
+        path = self.chunks / str(index)
+        try:
+            _write_durably(path, [results[n] for n in self.variables])
+            fsync_dir(self.chunks)
+            marker = {"points": self._size(index),
+                      "crc32": {n: crc32(results[n]) for n in self.variables}}
+            path = self.done / str(index)
+            _replace_durably(path, json.dumps(marker))
+        except OSError as err:
+            raise StoreFault(err.errno, f"cannot write {path}: {err.strerror}") from None
+
+    def marker(self, index):
+        """Chunk `index`'s marker as a dict, or None (absent or unreadable)."""
+        try:
+            marker = json.loads((self.done / str(index)).read_text())
+        except (OSError, ValueError):
+            return None
+        ok = (isinstance(marker, dict) and marker.get("points") == self._size(index)
+              and isinstance(marker.get("crc32"), dict)
+              and set(marker["crc32"]) == set(self.variables))
+        return marker if ok else None
+
+    def marked_chunks(self):
+        try:
+            names = [p.name for p in self.done.iterdir()]
+        except OSError as err:
+            raise fault(err, "read", self.done) from None
+        return {int(n) for n in names if n.isdigit()}
+
+    def read_chunk(self, index):
+        """Chunk `index`'s arrays, or None when its file is missing or of the wrong size."""
+        n = self._size(index)
+        path = self.chunks / str(index)
+        expected = sum(n * np.dtype(d).itemsize for d in self.variables.values())
+        try:
+            with open(path, "rb") as f:
+                raw = f.read(expected + 1)
+        except FileNotFoundError:
+            return None
+        except OSError as err:
+            raise fault(err, "read", path) from None
+        if len(raw) != expected:
+            return None
+        out, offset = {}, 0
+        for name, dtype in self.variables.items():
+            out[name] = np.frombuffer(raw, dtype=dtype, count=n, offset=offset)
+            offset += n * dtype.itemsize
+        return out
+
+    def verify_chunk(self, index):
+        """True when chunk `index` has a marker and data that match its checksums."""
+        marker = self.marker(index)
+        if marker is None:
+            return False
+        data = self.read_chunk(index)
+        return data is not None and all(
+            crc32(data[n]) == marker["crc32"][n] for n in self.variables)
+
+    def discard_marker(self, index):
+        try:
+            (self.done / str(index)).unlink(missing_ok=True)
+        except OSError as err:
+            raise fault(err, "remove", self.done / str(index)) from None
+
+    def read_flat(self, name, start, stop):
+        """Values `start:stop` of one variable, read from the chunk files that hold them."""
+        c = self.spec.chunk_size
+        dtype = np.dtype(self.variables[name])
+        pieces = []
+        for index in range(start // c, (stop - 1) // c + 1):
+            n = self._size(index)
+            offset = 0
+            for other, d in self.variables.items():
+                if other == name:
+                    break
+                offset += n * np.dtype(d).itemsize
+            lo, hi = max(start, index * c) - index * c, min(stop, index * c + n) - index * c
+            piece = np.fromfile(self.chunks / str(index), dtype=dtype, count=hi - lo,
+                                offset=offset + lo * dtype.itemsize)
+            if len(piece) != hi - lo:
+                raise StoreFault(errno.EIO, f"cannot read {self.chunks / str(index)}: "
+                                            "file is shorter than its marker says")
+            pieces.append(piece)
+        return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
 
-def fingerprint(spec_dict, version):
-    return json.dumps({"sweep": spec_dict, "version": version}, sort_keys=True)
+def fingerprint(spec):
+    """What a work store is a store of: `--resume` continues only the same sweep."""
+    return json.dumps({"sweep": spec.to_dict(), "version": __version__,
+                       "variables": {n: np.dtype(o.dtype).str for n, o in
+                                     output_variables(spec).items()}}, sort_keys=True)
+
+
+# ---------------------------------------------------------------------------- the final Dataset
+
+
+def final_chunks(shape, limit=FINAL_BLOCK):
+    """Block shape of the final arrays: trailing dimensions whole, at most `limit` elements.
+
+    Every block is then one contiguous range of the flat (C-order) grid, so it is read from the
+    work store as one slice.
+    """
+    chunks = []
+    room = limit
+    for n in reversed(shape):
+        take = max(1, min(n, room))
+        chunks.append(take)
+        room = max(1, room // n) if take == n else 1
+    return tuple(reversed(chunks))
+
+
+def _block_range(spec, location):
+    """Flat `(start, stop)` of the block at `location` (`[(lo, hi), ...]` per dimension)."""
+    start = int(np.ravel_multi_index([lo for lo, _ in location], spec.shape)) if spec.shape else 0
+    size = int(np.prod([hi - lo for lo, hi in location]))
+    return start, start + size
+
+
+def attributes(spec):
+    solver = SolverConfig(**spec.solver).to_dict()
+    return {
+        "title": f"springwing-jax {spec.analysis} sweep: {spec.form} {spec.model} system",
+        "analysis": spec.analysis,
+        "model": spec.model,
+        "form": spec.form,
+        "sweep": json.dumps(spec.to_dict()),
+        "sweep_file": spec.source,
+        "springwing_jax_version": __version__,
+        "solver": json.dumps(solver),
+        "integrator": "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period",
+        "dimensions": "one per swept parameter (list or range); numbers are scalar coordinates",
+    }
+
+
+def dataset(spec, arrays):
+    """The labelled Dataset of a sweep from its data arrays (numpy or dask, grid-shaped or flat)."""
+    dims = tuple(spec.axes)
+    coords = {k: (k, v, {"units": UNITS[k]}) for k, v in spec.axes.items()}
+    for k, v in spec.scalars.items():
+        coords[k] = ((), v, {"units": UNITS[k]})
+    meta = output_variables(spec)
+    data = {}
+    for name, arr in arrays.items():
+        if arr.shape != spec.shape:
+            arr = arr.reshape(spec.shape)
+        data[name] = (dims, arr, {"units": meta[name].unit, "long_name": meta[name].description})
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs.update(attributes(spec))
+    return ds
+
+
+def _lazy_dataset(store):
+    """The final Dataset as dask arrays whose blocks are read from the work store on demand."""
+    spec = store.spec
+    chunks = final_chunks(spec.shape)
+    arrays = {}
+    for name, dtype in store.variables.items():
+        def block(name=name, block_info=None):
+            loc = block_info[None]["array-location"]
+            start, stop = _block_range(spec, loc)
+            return store.read_flat(name, start, stop).reshape([hi - lo for lo, hi in loc])
+
+        arrays[name] = da.map_blocks(block, dtype=dtype, chunks=chunks,
+                                     meta=np.empty((0,) * len(chunks), dtype),
+                                     name=f"springwing-final-{name}")
+    return dataset(spec, arrays)
+
+
+def _check_final(store, path):
+    """Read the written Dataset back and compare each chunk's checksums with its marker."""
+    spec = store.spec
+    with _open(path) as ds:
+        for name in store.variables:
+            var = ds[name].variable
+            flat = _Rechunked(spec.chunk_size)
+            index = 0
+            for block in _blocks(var, spec.shape):
+                for piece in flat.feed(np.ascontiguousarray(block, dtype=store.variables[name])):
+                    if crc32(piece) != store.marker(index)["crc32"][name]:
+                        raise StoreFault(errno.EIO, f"cannot finish {path}: {name} of chunk "
+                                                    f"{index} differs from its marker")
+                    index += 1
+            tail = flat.rest()
+            if tail is not None:
+                if crc32(tail) != store.marker(index)["crc32"][name]:
+                    raise StoreFault(errno.EIO, f"cannot finish {path}: {name} of chunk "
+                                                f"{index} differs from its marker")
+                index += 1
+            if index != len(chunk_starts(spec)):
+                raise StoreFault(errno.EIO, f"cannot finish {path}: {name} has the wrong size")
+
+
+def _blocks(var, shape):
+    """A variable's values block by block, in flat (C) order (blocks as in `final_chunks`)."""
+    if not shape:
+        yield np.asarray(var.values).reshape(-1)
+        return
+    chunks = final_chunks(shape)
+    # Leading dims iterate one index (or one block) at a time; trailing dims are whole.
+    steps = [range(0, n, c) for n, c in zip(shape, chunks)]
+    for corner in np.ndindex(*[len(s) for s in steps]):
+        sl = tuple(slice(steps[d][i], steps[d][i] + chunks[d]) for d, i in enumerate(corner))
+        yield np.asarray(var[sl].values).reshape(-1)
+
+
+class _Rechunked:
+    """Cut a stream of flat pieces into pieces of exactly `size` elements."""
+
+    def __init__(self, size):
+        self.size, self.buffer = size, []
+        self.held = 0
+
+    def feed(self, piece):
+        self.buffer.append(piece)
+        self.held += len(piece)
+        while self.held >= self.size:
+            joined = np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
+            yield joined[: self.size]
+            rest = joined[self.size:]
+            self.buffer, self.held = ([rest] if len(rest) else []), len(rest)
+
+    def rest(self):
+        if not self.held:
+            return None
+        return np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
+
+
+def _fsync_tree(path):
+    path = Path(path)
+    if path.is_file():
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        return
+    for root, _, files in os.walk(path):
+        for name in files:
+            _fsync_tree(Path(root) / name)
+        fsync_dir(root)
+
+
+def finalize(store, out):
+    """Write the final Dataset block by block, check it against the markers, rename it to `out`.
+
+    Raises `StoreFault` (the work store is left as it was, resumable) on any filesystem fault.
+    """
+    out = Path(out)
+    tmp = store.path / ("final" + out.suffix)
+    try:
+        remove(tmp)
+        ds = _lazy_dataset(store)
+        # One block at a time: memory is bounded by a block, whatever the grid size.
+        with dask.config.set(scheduler="synchronous"):
+            if out.suffix == ".zarr":
+                ds.to_zarr(str(tmp), mode="w", consolidated=False)
+            else:
+                with warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message="endian-ness")
+                    ds.to_netcdf(str(tmp))
+        _check_final(store, tmp)
+        _fsync_tree(tmp)
+        remove(out)
+        os.rename(tmp, out)
+        fsync_dir(out.parent)
+    except OSError as err:
+        try:
+            remove(tmp)
+        except OSError:
+            pass
+        if isinstance(err, StoreFault):
+            raise
+        raise fault(err, "write", tmp) from None
+
+
+def _open(path):
+    path = Path(path)
+    if path.suffix == ".zarr":
+        return xr.open_zarr(str(path), consolidated=False)
+    return xr.open_dataset(str(path))
+
+
+def open_results(path):
+    """Open a sweep's results (Zarr or netCDF) as an `xarray.Dataset` (lazily)."""
+    return _open(path)
