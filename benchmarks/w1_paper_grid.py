@@ -43,8 +43,8 @@ def run(ctx):
         diffrax_idx=np.arange(n))
     rows[0].update(compile_s=ctime["total_s"], cores_busy=timing["cores_busy"],
                    converged=converged, times_s=timing["times_s"],
-                   mean_newton=float(np.mean(np.asarray(result.newton_steps))),
-                   max_newton=int(np.max(np.asarray(result.newton_steps))))
+                   mean_newton=float(np.mean(np.asarray(result.iterations))),
+                   max_newton=int(np.max(np.asarray(result.iterations))))
     details["engine"] = dict(compile=ctime, timing=timing, converged=converged, points=n)
     eng = rows[0]
     err = max(eng["max_rel_err_gain"], eng["max_rel_err_efficiency"])

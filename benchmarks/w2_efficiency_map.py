@@ -45,7 +45,7 @@ def run(ctx, diffrax_batch=None):
     forcing = np.asarray(result.forcing_amplitude)
     engine = dict(gain=np.asarray(result.gain), efficiency=np.asarray(result.efficiency))
     converged = np.asarray(result.converged)
-    newton = np.asarray(result.newton_steps)
+    newton = np.asarray(result.iterations)
     rate = n / timing["median_s"]
     ctx.log(f"W2: engine {rate:,.0f} points/s; {int(converged.sum())}/{n} converged")
 

@@ -1,7 +1,14 @@
 """springwing-jax: fast, exact and differentiable spring-wing flapping-flight physics.
 
+Implements the spring-wing models of Lynch, Gau, Sponberg and Gravish, "Dimensional analysis of
+spring-wing systems reveals performance metrics for resonant flapping-wing flight", J. R. Soc.
+Interface (2021); the model, conventions and numerical method are in docs/model.md.
+
 Importing the package enables JAX's float64 mode (`jax_enable_x64`): the steady-state solves
 reach 1e-8 relative accuracy, which float32 cannot represent.
+
+The public API follows one rule: functions take a model and return an `equinox.Module` result;
+none is jitted; each has an `equinox.filter_jit` twin named `<name>_jit`.
 """
 
 import importlib.metadata
@@ -12,16 +19,27 @@ jax.config.update("jax_enable_x64", True)
 
 from . import closed_forms as closed_forms  # noqa: E402
 from . import physics as physics  # noqa: E402
-from ._canonical import CanonicalOscillator as CanonicalOscillator  # noqa: E402
-from ._observables import PeriodObservables as PeriodObservables  # noqa: E402
-from ._observables import period_observables as period_observables  # noqa: E402
+from ._observable import Observable as Observable  # noqa: E402
+from ._observable import observables as observables  # noqa: E402
+from ._optimise import MinimumGradient as MinimumGradient  # noqa: E402
+from ._optimise import StiffnessOptimum as StiffnessOptimum  # noqa: E402
+from ._optimise import efficiency_gradient as efficiency_gradient  # noqa: E402
+from ._optimise import minimum_gradient_stiffness as minimum_gradient_stiffness  # noqa: E402
+from ._optimise import minimum_gradient_stiffness_jit as minimum_gradient_stiffness_jit  # noqa: E402,E501
+from ._optimise import optimal_stiffness as optimal_stiffness  # noqa: E402
+from ._optimise import optimal_stiffness_jit as optimal_stiffness_jit  # noqa: E402
 from ._point import PointResult as PointResult  # noqa: E402
 from ._point import point_timeseries as point_timeseries  # noqa: E402
 from ._point import solve_point as solve_point  # noqa: E402
 from ._point import solve_point_jit as solve_point_jit  # noqa: E402
-from ._point import solve_steady_state as solve_steady_state  # noqa: E402
-from ._steady import STATUS_MESSAGES as STATUS_MESSAGES  # noqa: E402
+from ._resonance import PAPER_FREQUENCIES as PAPER_FREQUENCIES  # noqa: E402
+from ._resonance import Resonance as Resonance  # noqa: E402
+from ._resonance import polyfit_resonance as polyfit_resonance  # noqa: E402
+from ._resonance import resonance as resonance  # noqa: E402
+from ._resonance import resonance_jit as resonance_jit  # noqa: E402
+from ._resonance import sampled_gains as sampled_gains  # noqa: E402
 from ._steady import SolverConfig as SolverConfig  # noqa: E402
+from ._steady import Status as Status  # noqa: E402
 from ._steady import SteadyState as SteadyState  # noqa: E402
 from ._steady import steady_state as steady_state  # noqa: E402
 from .models import AbstractSpringWing as AbstractSpringWing  # noqa: E402

@@ -12,21 +12,25 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from ._parameters import make_model, parameter_names
-from ._point import solve_point
+from ._observable import as_array, observables
+from ._parameters import make_model, model_class, parameter_names
+from ._point import PointResult, solve_point
 from ._steady import SolverConfig
 
-OUTPUTS = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
-           "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
-           "work_motor_positive", "energy_residual", "residual", "converged", "status")
+
+def outputs(model, form):
+    """The names the exported point function returns: every observable of `PointResult` for
+    this kind of model (`status` as its integer code)."""
+    return tuple(observables(PointResult, model_class(model, form)))
 
 
 def _flat_point(model, form, config):
     names = parameter_names(model, form)
+    keys = outputs(model, form)
 
     def run(x):
         r = solve_point(make_model(model, form, dict(zip(names, x))), config)
-        return jnp.stack([jnp.asarray(getattr(r, k), dtype=x.dtype) for k in OUTPUTS])
+        return jnp.stack([jnp.asarray(as_array(getattr(r, k)), dtype=x.dtype) for k in keys])
 
     return jax.jit(run), len(names)
 
@@ -55,8 +59,8 @@ def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     call = fn
     if cache_dir is not None:
         key = "-".join(str(p) for p in (
-            "point", model, form, config.steps, config.rtol, config.atol, config.max_newton,
-            config.residual_tol, __version__, _source_hash(), jax.__version__))
+            "point", model, form, *config.to_dict().values(), __version__, _source_hash(),
+            jax.__version__))
         path = Path(cache_dir) / f"{key}.jaxexport"
         try:
             call = jax.export.deserialize(path.read_bytes()).call
@@ -74,9 +78,7 @@ def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     def point(values):
         x = jnp.asarray([float(values[k]) for k in names], dtype=jnp.float64)
         out = [float(v) for v in call(x)]
-        return dict(zip(OUTPUTS, out))
+        return dict(zip(outputs(model, form), out))
 
     return point
 
-
-__all__ = ["exported_point", "make_model"]

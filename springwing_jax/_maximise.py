@@ -30,6 +30,28 @@ class Search(eqx.Module):
     has_upper: jnp.ndarray
 
 
+class _SearchState(eqx.Module):
+    """The carry of `search`'s single loop: the scan's samples (`vals`, `ders`), the current
+    bracket `[a, b]` with the criterion's value `ca` at `a`, the half-maximum level, the
+    maximiser found (`peak_*`, `i_peak` its scan index), the crossings and the flags."""
+
+    vals: jnp.ndarray
+    ders: jnp.ndarray
+    a: jnp.ndarray
+    b: jnp.ndarray
+    ca: jnp.ndarray
+    half: jnp.ndarray
+    peak_x: jnp.ndarray
+    peak_v: jnp.ndarray
+    peak_aux: object
+    lower: jnp.ndarray
+    upper: jnp.ndarray
+    ok: jnp.ndarray
+    has_lower: jnp.ndarray
+    has_upper: jnp.ndarray
+    i_peak: jnp.ndarray
+
+
 def search(fn, grid, *, half_width=False, iters=48):
     """Maximise `fn` over the span of the increasing 1-D `grid`.
 
@@ -53,78 +75,73 @@ def search(fn, grid, *, half_width=False, iters=48):
 
     v0, d0, aux0 = jax.eval_shape(value_and_derivative, grid[0])
     zero = jnp.zeros((), grid.dtype)
-    aux_zero = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux0)
-    init = dict(
+    false = jnp.array(False)
+    init = _SearchState(
         vals=jnp.full(n, -jnp.inf, grid.dtype), ders=jnp.zeros(n, grid.dtype),
-        a=zero, b=zero, ca=zero, x=zero, half=zero,
-        peak_x=zero, peak_v=zero, peak_aux=aux_zero, lower=zero, upper=zero,
-        ok=jnp.array(False), has_lower=jnp.array(False), has_upper=jnp.array(False),
+        a=zero, b=zero, ca=zero, half=zero, peak_x=zero, peak_v=zero,
+        peak_aux=jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux0),
+        lower=zero, upper=zero, ok=false, has_lower=false, has_upper=false,
         i_peak=jnp.array(0),
     )
 
     def body(i, c):
         scanning = i < n
-        x = jnp.where(scanning, grid[jnp.minimum(i, n - 1)], 0.5 * (c["a"] + c["b"]))
+        x = jnp.where(scanning, grid[jnp.minimum(i, n - 1)], 0.5 * (c.a + c.b))
         v, dv, aux = value_and_derivative(x)
-        c = dict(c, x=x)
-        c["vals"] = jnp.where(scanning & (idx == i), jnp.where(jnp.isfinite(v), v, -jnp.inf),
-                              c["vals"])
-        c["ders"] = jnp.where(scanning & (idx == i), dv, c["ders"])
+        vals = jnp.where(scanning & (idx == i), jnp.where(jnp.isfinite(v), v, -jnp.inf), c.vals)
+        ders = jnp.where(scanning & (idx == i), dv, c.ders)
         # Bisection update: the criterion is the derivative (stage 1) or value - half (2, 3).
-        crit = jnp.where(i < n + iters, dv, v - c["half"])
-        left = jnp.sign(crit) == jnp.sign(c["ca"])
-        c["a"] = jnp.where(~scanning & left, x, c["a"])
-        c["ca"] = jnp.where(~scanning & left, crit, c["ca"])
-        c["b"] = jnp.where(~scanning & ~left, x, c["b"])
+        crit = jnp.where(i < n + iters, dv, v - c.half)
+        left = jnp.sign(crit) == jnp.sign(c.ca)
+        a = jnp.where(~scanning & left, x, c.a)
+        ca = jnp.where(~scanning & left, crit, c.ca)
+        b = jnp.where(~scanning & ~left, x, c.b)
 
         # End of the scan: bracket the best sample.
         end_scan = i == n - 1
-        vals, ders = c["vals"], c["ders"]
         k = jnp.argmax(vals)
         lo, hi = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
         interior = (k > 0) & (k < n - 1) & jnp.all(jnp.isfinite(vals))
-        c["ok"] = jnp.where(end_scan, interior & (ders[lo] * ders[hi] <= 0), c["ok"])
-        c["i_peak"] = jnp.where(end_scan, k, c["i_peak"])
-        c["a"] = jnp.where(end_scan, grid[lo], c["a"])
-        c["b"] = jnp.where(end_scan, grid[hi], c["b"])
-        c["ca"] = jnp.where(end_scan, ders[lo], c["ca"])
+        ok = jnp.where(end_scan, interior & (ders[lo] * ders[hi] <= 0), c.ok)
+        i_peak = jnp.where(end_scan, k, c.i_peak)
+        a = jnp.where(end_scan, grid[lo], a)
+        b = jnp.where(end_scan, grid[hi], b)
+        ca = jnp.where(end_scan, ders[lo], ca)
 
         # End of the peak bisection: the last point evaluated is the maximiser (to 2^-iters).
         end_peak = i == n + iters - 1
-        c["peak_x"] = jnp.where(end_peak, x, c["peak_x"])
-        c["peak_v"] = jnp.where(end_peak, v, c["peak_v"])
-        c["peak_aux"] = jax.tree.map(lambda new, old: jnp.where(end_peak, new, old), aux,
-                                     c["peak_aux"])
-        half = v / 2
-        below = (vals < half) & (idx < c["i_peak"])
-        start = grid[jnp.max(jnp.where(below, idx, 0))]
-        c["half"] = jnp.where(end_peak, half, c["half"])
-        c["has_lower"] = jnp.where(end_peak, jnp.any(below), c["has_lower"])
-        c["a"] = jnp.where(end_peak, start, c["a"])
-        c["b"] = jnp.where(end_peak, x, c["b"])
-        c["ca"] = jnp.where(end_peak, -1.0, c["ca"])
+        peak_x = jnp.where(end_peak, x, c.peak_x)
+        peak_v = jnp.where(end_peak, v, c.peak_v)
+        peak_aux = jax.tree.map(lambda new, old: jnp.where(end_peak, new, old), aux, c.peak_aux)
+        below = (vals < v / 2) & (idx < i_peak)
+        half = jnp.where(end_peak, v / 2, c.half)
+        has_lower = jnp.where(end_peak, jnp.any(below), c.has_lower)
+        a = jnp.where(end_peak, grid[jnp.max(jnp.where(below, idx, 0))], a)
+        b = jnp.where(end_peak, x, b)
+        ca = jnp.where(end_peak, -1.0, ca)
 
         # End of the lower crossing: then bracket the upper one.
         end_lower = i == n + 2 * iters - 1
-        above = (vals < c["half"]) & (idx > c["i_peak"])
-        stop = grid[jnp.min(jnp.where(above, idx, n - 1))]
-        c["lower"] = jnp.where(end_lower, x, c["lower"])
-        c["has_upper"] = jnp.where(end_lower, jnp.any(above), c["has_upper"])
-        c["a"] = jnp.where(end_lower, c["peak_x"], c["a"])
-        c["b"] = jnp.where(end_lower, stop, c["b"])
-        c["ca"] = jnp.where(end_lower, 1.0, c["ca"])
-        c["upper"] = jnp.where(i == total - 1, x, c["upper"])
-        return c
+        above = (vals < half) & (idx > i_peak)
+        lower = jnp.where(end_lower, x, c.lower)
+        has_upper = jnp.where(end_lower, jnp.any(above), c.has_upper)
+        a = jnp.where(end_lower, peak_x, a)
+        b = jnp.where(end_lower, grid[jnp.min(jnp.where(above, idx, n - 1))], b)
+        ca = jnp.where(end_lower, 1.0, ca)
+        upper = jnp.where(i == total - 1, x, c.upper)
+        return _SearchState(vals=vals, ders=ders, a=a, b=b, ca=ca, half=half, peak_x=peak_x,
+                            peak_v=peak_v, peak_aux=peak_aux, lower=lower, upper=upper, ok=ok,
+                            has_lower=has_lower, has_upper=has_upper, i_peak=i_peak)
 
     c = jax.lax.fori_loop(0, total, body, init)
     nan = jnp.full((), jnp.nan, grid.dtype)
     return Search(
-        x=c["peak_x"],
-        value=c["peak_v"],
-        aux=c["peak_aux"],
-        lower=jnp.where(half_width & c["has_lower"], c["lower"], nan),
-        upper=jnp.where(half_width & c["has_upper"], c["upper"], nan),
-        ok=c["ok"],
-        has_lower=c["has_lower"] & half_width,
-        has_upper=c["has_upper"] & half_width,
+        x=c.peak_x,
+        value=c.peak_v,
+        aux=c.peak_aux,
+        lower=jnp.where(half_width & c.has_lower, c.lower, nan),
+        upper=jnp.where(half_width & c.has_upper, c.upper, nan),
+        ok=c.ok,
+        has_lower=c.has_lower & half_width,
+        has_upper=c.has_upper & half_width,
     )

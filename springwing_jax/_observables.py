@@ -1,30 +1,18 @@
-"""Observables of a steady period (spec section 3), in canonical units.
+"""Observables of a steady period in canonical units (docs/model.md §4).
 
 Everything here is computed over exactly one drive period of the orbit found by `_steady.py`.
 Smooth integrals (first-harmonic Fourier coefficients, aero, net motor and structural work) are
 extra states of the integration, so they are exact to the order of the Runge-Kutta method. The
-RECTIFIED motor work `integral max(P, 0)` has a kink wherever the motor power changes sign: it is
-integrated piecewise, on the quintic Hermite interpolant of the solution between steps, split at
-the located roots of `P` (Newton on the interpolant), with Gauss-Legendre quadrature on each
-smooth piece. This keeps the efficiency accurate to the integrator's order instead of the first
-or second order that a quadrature across the kinks would give.
+RECTIFIED motor work has kinks where the motor power changes sign and has its own quadrature
+(`_rectified.py`).
 """
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ._canonical import ANGLE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
-from ._steady import first_harmonic, half_period
-
-# Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
-# < 2e-12 against 5 at the default 16 steps (3 points: up to 5e-9), on W1 and W2 points.
-_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
-# Newton steps per root of a power factor on an interval's interpolant (quadratic from a
-# linear-interpolation start: 1e-3 -> 1e-6 -> 1e-12 of the step; the work's error is the
-# square of the root's).
-_ROOT_NEWTON = 4
+from ._flow import first_harmonic, half_period
+from ._rectified import rectified_motor_work
 
 
 class PeriodObservables(eqx.Module):
@@ -51,188 +39,6 @@ class PeriodObservables(eqx.Module):
         return (self.work_motor_net - self.work_aero - self.work_structural) / self.work_motor_net
 
 
-def _hermite5(h, p0, v0, a0, p1, v1, a1):
-    """Coefficients (ascending powers of the local time) of the quintic Hermite interpolant."""
-    d0 = p1 - (p0 + v0 * h + 0.5 * a0 * h**2)
-    d1 = v1 - (v0 + a0 * h)
-    d2 = a1 - a0
-    c3 = (10 * d0 - 4 * d1 * h + 0.5 * d2 * h**2) / h**3
-    c4 = (-15 * d0 + 7 * d1 * h - d2 * h**2) / h**4
-    c5 = (6 * d0 - 3 * d1 * h + 0.5 * d2 * h**2) / h**5
-    return (p0, v0, 0.5 * a0, c3, c4, c5)
-
-
-def _poly(c, s):
-    """Value and derivative of the polynomial with ascending coefficients `c` at `s`."""
-    p = c[5]
-    for k in (4, 3, 2, 1, 0):
-        p = p * s + c[k]
-    dp = 5 * c[5]
-    for k in (4, 3, 2, 1):
-        dp = dp * s + k * c[k]
-    return p, dp
-
-
-def _sincos_small(s):
-    """`(sin s, cos s)` by Taylor polynomials to `s^17` / `s^18`: error below 1e-16 for
-    `|s| <= pi / 4` (a step of at least 4 per half period). No transcendental calls."""
-    s2 = s * s
-    sin = cos = 1.0
-    # Multiplications by reciprocals: a division costs some 30 multiplications on a CPU.
-    for k in range(8, 0, -1):
-        sin = 1 - (1.0 / (2 * k * (2 * k + 1))) * s2 * sin
-    for k in range(9, 0, -1):
-        cos = 1 - (1.0 / ((2 * k - 1) * 2 * k)) * s2 * cos
-    return s * sin, cos
-
-
-def _sc(tau):
-    return jnp.sin(tau), jnp.cos(tau)
-
-
-def _node_phases(tau0, steps):
-    """`(sin, cos)` of the drive phase at the `steps + 1` nodes `tau0 + i pi / steps`."""
-    offsets = np.pi / steps * np.arange(steps + 1)
-    s0, c0 = jnp.sin(tau0), jnp.cos(tau0)
-    sd, cd = np.sin(offsets), np.cos(offsets)
-    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
-
-
-def _interval_parameters(osc, tau0, nodes):
-    """Everything the rectified-work integrand of each RK interval depends on, as arrays of
-    shape `(steps, 1)` per point: the quintic Hermite coefficients of the angle, the drive
-    phase `(sin, cos)` at the interval start, and the oscillator's fields (broadcast).
-
-    **Returns:** `(params, at_nodes)`, `at_nodes` the two power factors at the nodes.
-    """
-    p, v = nodes[ANGLE], nodes[VELOCITY]
-    steps = p.shape[0] - 1
-    h = np.pi / steps
-    sin_n, cos_n = _node_phases(tau0, steps)
-    a = osc.acceleration((sin_n, cos_n), p, v)
-    coeffs = tuple(c[:, None] for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
-    local = jax.tree.map(lambda x: jnp.broadcast_to(x, (steps, 1)), osc)
-    params = (coeffs, sin_n[:-1, None], cos_n[:-1, None], local)
-    return params, osc.motor_power_factors((sin_n, cos_n), p, v)
-
-
-def _factors(params, s):
-    """The two motor-power factors at local times `s` (shape `(steps, k)`) of every interval."""
-    coeffs, s_start, c_start, osc = params
-    q, dq = _poly(coeffs, s)
-    ss, cs = _sincos_small(s)
-    sc = (s_start * cs + c_start * ss, c_start * cs - s_start * ss)
-    return osc.motor_power_factors(sc, q, dq)
-
-
-def _split_points(params, at_nodes, h):
-    """`lo <= hi` (shape `(steps, 1)`): the sign changes of the two factors in each interval
-    (`h` where a factor keeps its sign), so that `P` keeps one sign on each of `[0, lo]`,
-    `[lo, hi]`, `[hi, h]`. Newton on the interpolant from linear interpolation."""
-
-    def root(j):
-        factor = lambda s: _factors(params, s)[j]  # noqa: E731
-        f0, f1 = at_nodes[j][:-1, None], at_nodes[j][1:, None]
-        crossing = f0 * f1 < 0
-        s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
-
-        def newton_step(s):
-            val, slope = jax.jvp(factor, (s,), (jnp.ones_like(s),))
-            s = s - val / jnp.where(slope == 0, 1.0, slope)
-            return jnp.clip(jnp.where(crossing, s, h), 0.0, h)
-
-        s = jax.lax.stop_gradient(s)
-        for _ in range(_ROOT_NEWTON - 1):
-            s = jax.lax.stop_gradient(newton_step(s))
-        # One last step with derivatives: the root's derivative by the implicit function
-        # theorem, without differentiating the iterations (second derivatives of the work
-        # need it; see `_rectified_jvp`).
-        return newton_step(s)
-
-    r1, r2 = root(0), root(1)
-    return jnp.minimum(r1, r2), jnp.maximum(r1, r2)
-
-
-def _gauss_nodes(lo, hi, h):
-    """`(s, weight)` pairs of Gauss-Legendre on `[0, lo]`, `[lo, hi]`, `[hi, h]`."""
-    out = []
-    for left, right in ((jnp.zeros_like(lo), lo), (lo, hi), (hi, jnp.full_like(hi, h))):
-        mid, half = 0.5 * (left + right), 0.5 * (right - left)
-        out += [(mid + half * float(x), float(w) * half) for x, w in zip(_GAUSS_X, _GAUSS_W)]
-    return out
-
-
-def _sum_rows(total):
-    """Sum of a `(steps, 1)` column as explicit adds: XLA:CPU hands a `reduce` fused with this
-    much elementwise work to a single-threaded library kernel, several times slower."""
-    out = total[0, 0]
-    for i in range(1, total.shape[0]):
-        out = out + total[i, 0]
-    return out
-
-
-@jax.custom_jvp
-def _rectified_motor_work(osc, tau0, nodes):
-    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`.
-
-    Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
-    interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
-    quadrature evaluate no sines, and the 3 x 4 quadrature nodes are unrolled so that no temporary
-    is larger than one value per interval.
-    """
-    h = np.pi / (nodes[ANGLE].shape[0] - 1)
-    params, at_nodes = _interval_parameters(osc, tau0, nodes)
-    lo, hi = _split_points(params, at_nodes, h)
-    total = jnp.zeros_like(lo)
-    for s, w in _gauss_nodes(lo, hi, h):
-        f1, f2 = _factors(params, s)
-        total = total + w * jnp.maximum(f1 * f2, 0.0)
-    return _sum_rows(total)
-
-
-@_rectified_motor_work.defjvp
-def _rectified_jvp(primals, tangents):
-    """`d W+ = integral over {P > 0} of dP` (Leibniz: `max(P, 0)` vanishes at the moving split
-    points, so they add no boundary term), as `sum_k S_k d theta_k` over the per-interval
-    parameters `theta` (`_interval_parameters`), with the sensitivities
-    `S_k = integral over {P > 0} of dP / d theta_k` computed by the same pieces and Gauss nodes.
-
-    `S` depends on the primal only, so the tangent is a dot product: cheap to transpose (reverse
-    mode) and with no reduction inside a loop. `S` is a `lax.scan` over the quadrature nodes,
-    which keeps the twice-differentiated program (Hessians) small; its nodes move with the split
-    points, whose derivatives give the second derivative's boundary terms. The primal is
-    `_rectified_motor_work` itself, so a second derivative applies this rule again.
-    """
-    out = _rectified_motor_work(*primals)
-    h = np.pi / (primals[2][ANGLE].shape[0] - 1)
-    params, at_nodes = _interval_parameters(*primals)
-    _, dparams = jax.jvp(lambda *a: _interval_parameters(*a)[0], primals, tangents)
-    lo, hi = _split_points(params, at_nodes, h)
-    one_hot = np.array([[0, 0, 1, 0, 0], [1, 0, 0, 1, 0], [0, 1, 0, 0, 1]], dtype=float)
-    xs = (jnp.asarray(np.repeat(one_hot, len(_GAUSS_X), axis=0)),
-          jnp.asarray(np.tile(_GAUSS_X, 3)), jnp.asarray(np.tile(_GAUSS_W, 3)))
-
-    def power(theta, s):
-        f1, f2 = _factors(theta, s)
-        return f1 * f2
-
-    def node(sens, x):
-        e, xg, wg = x  # piece ends as one-hot combinations of (lo, hi, h): no dynamic indexing
-        left = e[0] * lo + e[1] * hi
-        right = e[2] * lo + e[3] * hi + e[4] * h
-        mid, half = 0.5 * (left + right), 0.5 * (right - left)
-        value, pullback = jax.vjp(lambda th: power(th, mid + half * xg), params)
-        # Every interval's power depends on its own row of `params` only: one pullback gives
-        # all the elementwise derivatives.
-        (grads,) = pullback((wg * half) * (value > 0).astype(value.dtype))
-        return jax.tree.map(jnp.add, sens, grads), None
-
-    zeros = jax.tree.map(jnp.zeros_like, params)
-    sens, _ = jax.lax.scan(node, zeros, xs)
-    rows = sum(jax.tree.leaves(jax.tree.map(jnp.multiply, sens, dparams)))
-    return out, _sum_rows(rows)
-
-
 def period_observables(ss, steps):
     """Amplitude, phase and works of the steady period `ss` (a `SteadyState`).
 
@@ -255,7 +61,7 @@ def period_observables(ss, steps):
         work_aero=2 * y1[WORK_AERO],
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * _rectified_motor_work(osc, ss.phase_start, nodes),
+        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes),
     )
 
 
@@ -272,7 +78,7 @@ def period_timeseries(ss, steps):
     tau = ss.phase_start + jnp.concatenate([half, half[1:] + jnp.pi])
     p = jnp.concatenate([nodes[ANGLE], -nodes[ANGLE][1:]])
     v = jnp.concatenate([nodes[VELOCITY], -nodes[VELOCITY][1:]])
-    sc = _sc(tau)
+    sc = (jnp.sin(tau), jnp.cos(tau))
     motor, aero, structural, elastic = osc.torques(sc, p, v)
     acc = osc.acceleration(sc, p, v)
     return dict(

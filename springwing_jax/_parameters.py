@@ -13,29 +13,7 @@ from .models import (
     ParallelSpringWing,
     SeriesSpringWing,
 )
-
-UNITS = {
-    "inertia": "kg m^2",
-    "stiffness": "N m/rad",
-    "drag": "N m s^2",
-    "loss": "1",
-    "motor_amplitude": "deg",
-    "torque_amplitude": "N m",
-    "frequency": "Hz",
-    "weis_fogh": "1",
-    "reduced_stiffness": "1",
-}
-
-PARAMETERS = {
-    ("series", "dimensional"): (
-        "inertia", "stiffness", "drag", "loss", "motor_amplitude", "frequency",
-    ),
-    ("parallel", "dimensional"): (
-        "inertia", "stiffness", "drag", "loss", "torque_amplitude", "frequency",
-    ),
-    ("series", "nondimensional"): ("weis_fogh", "reduced_stiffness", "loss"),
-    ("parallel", "nondimensional"): ("weis_fogh", "reduced_stiffness", "loss"),
-}
+from .models._base import parameters
 
 _CLASSES = {
     ("series", "dimensional"): SeriesSpringWing,
@@ -44,20 +22,33 @@ _CLASSES = {
     ("parallel", "nondimensional"): NondimensionalParallel,
 }
 
-NONNEGATIVE = frozenset({"drag", "loss"})
-"""Parameters that may be zero; all others must be strictly positive."""
-
 MODELS = ("series", "parallel")
 FORMS = ("dimensional", "nondimensional")
 
+_USER_UNITS = {"motor_amplitude": "deg"}
+"""Parameters whose user unit differs from the model's SI unit (converted in `make_model`)."""
 
-def parameter_names(model, form):
-    """The parameters that define a `(model, form)` system, in order."""
+_DECLARED = {name: meta for cls in _CLASSES.values() for name, meta in parameters(cls).items()}
+
+UNITS = {name: _USER_UNITS.get(name, meta["unit"]) for name, meta in _DECLARED.items()}
+"""User unit of every parameter (the models' units, motor amplitudes in degrees)."""
+
+NONNEGATIVE = frozenset(name for name, meta in _DECLARED.items() if meta["nonnegative"])
+"""Parameters that may be zero; all others must be strictly positive (declared by the models)."""
+
+
+def model_class(model, form):
+    """The model class of `(model, form)`, e.g. `("series", "dimensional")`."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     if form not in FORMS:
         raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
-    return PARAMETERS[(model, form)]
+    return _CLASSES[(model, form)]
+
+
+def parameter_names(model, form):
+    """The parameters that define a `(model, form)` system, in order."""
+    return tuple(parameters(model_class(model, form)))
 
 
 def make_model(model, form, values):
@@ -78,4 +69,4 @@ def make_model(model, form, values):
     args = {n: jnp.asarray(values[n], dtype=float) for n in names}
     if "motor_amplitude" in args:
         args["motor_amplitude"] = jnp.deg2rad(args["motor_amplitude"])
-    return _CLASSES[(model, form)](**args)
+    return model_class(model, form)(**args)

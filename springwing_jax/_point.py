@@ -1,60 +1,64 @@
-"""One operating point in, every observable out: the unit that `jit`, `vmap` and `grad` act on."""
+"""One operating point in, every observable out: the unit that `jit`, `vmap` and `grad` act on
+(docs/model.md §4)."""
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
 
+from ._observable import observable
 from ._observables import period_observables, period_timeseries
-from ._steady import SUCCESS, SolverConfig, steady_state
+from ._steady import SolverConfig, Status, steady_state
+
+WORK_UNIT = "(I w^2 th0^2)"
+"""The unit of non-dimensional works."""
 
 
 class PointResult(eqx.Module):
-    """Observables of one operating point on its periodic steady state (spec section 3).
+    """Observables of one operating point on its periodic steady state (docs/model.md §4).
 
     Angles in rad, works in J for dimensional points (in units of `I w^2 th0^2` for
     non-dimensional ones). Where `converged` is False every observable is NaN: a point that did
-    not converge is never returned as a plausible number.
-
-    **Fields:**
-
-    - `wing_amplitude`: first-harmonic wing amplitude `th0` (rad; 1 for non-dimensional points).
-    - `phase`: phase `psi` of `th ~ th0 sin(w t + psi)` relative to the motor angle (series) or
-      the applied torque (parallel), in (-pi, pi].
-    - `gain`: kinematic gain `G_K = th0 / ph0` (series; NaN for parallel).
-    - `efficiency`: dynamic efficiency `W_aero / W_motor+` with rectified motor power.
-    - `weis_fogh`: `N = I / (Gamma th0)` from the emergent amplitude.
-    - `reduced_stiffness`: `K_hat = k / (I w^2)`.
-    - `forcing_amplitude`: non-dimensional forcing, `ph0 / th0` (series) or
-      `T0 / (I th0 w^2)` (parallel).
-    - `work_aero`, `work_structural`, `work_motor_net`, `work_motor_positive`: works per period.
-    - `energy_residual`: `(W_motor_net - W_aero - W_struct) / W_motor_net`.
-    - `converged`, `status`, `residual`, `newton_steps`: the solve's diagnostics.
+    not converge is never returned as a plausible number. Each field's unit and description are
+    its `observable(...)` metadata (`springwing_jax.observables(PointResult, model)`).
     """
 
-    wing_amplitude: jnp.ndarray
-    phase: jnp.ndarray
-    gain: jnp.ndarray
-    efficiency: jnp.ndarray
-    weis_fogh: jnp.ndarray
-    reduced_stiffness: jnp.ndarray
-    forcing_amplitude: jnp.ndarray
-    work_aero: jnp.ndarray
-    work_structural: jnp.ndarray
-    work_motor_net: jnp.ndarray
-    work_motor_positive: jnp.ndarray
-    energy_residual: jnp.ndarray
-    converged: jnp.ndarray
-    status: jnp.ndarray
-    residual: jnp.ndarray
-    newton_steps: jnp.ndarray
+    wing_amplitude: Float[Array, "*batch"] = observable(
+        "rad", "first-harmonic wing amplitude th0 (1 for non-dimensional points)")
+    phase: Float[Array, "*batch"] = observable(
+        "rad", "phase psi of th ~ th0 sin(w t + psi) relative to the motor angle (series) or "
+        "the applied torque (parallel), in (-pi, pi]")
+    gain: Float[Array, "*batch"] = observable(
+        "1", "kinematic gain G_K = th0 / ph0", series_only=True)
+    efficiency: Float[Array, "*batch"] = observable(
+        "1", "dynamic efficiency W_aero / W_motor+ (rectified motor power)")
+    weis_fogh: Float[Array, "*batch"] = observable(
+        "1", "Weis-Fogh number N = I / (Gamma th0) from the emergent amplitude")
+    reduced_stiffness: Float[Array, "*batch"] = observable("1", "K_hat = k / (I w^2)")
+    forcing_amplitude: Float[Array, "*batch"] = observable(
+        "1", "non-dimensional forcing: ph0 / th0 (series) or T0 / (I th0 w^2) (parallel)")
+    work_aero: Float[Array, "*batch"] = observable(
+        "J", "aerodynamic work per period", nondimensional_unit=WORK_UNIT)
+    work_structural: Float[Array, "*batch"] = observable(
+        "J", "structural (hysteretic) work per period", nondimensional_unit=WORK_UNIT)
+    work_motor_net: Float[Array, "*batch"] = observable(
+        "J", "net motor work per period", nondimensional_unit=WORK_UNIT)
+    work_motor_positive: Float[Array, "*batch"] = observable(
+        "J", "rectified positive motor work per period", nondimensional_unit=WORK_UNIT)
+    energy_residual: Float[Array, "*batch"] = observable(
+        "1", "(W_motor_net - W_aero - W_struct) / W_motor_net")
+    converged: Bool[Array, "*batch"] = observable(
+        "1", "steady-state solve converged", dtype=np.bool_)
+    residual: Float[Array, "*batch"] = observable(
+        "1", "periodicity residual of the shooting solve (canonical units)")
+    iterations: Int[Array, "*batch"] = observable(
+        "1", "quasi-Newton (Broyden) iterations of the shooting solve", dtype=np.int32)
+    status: Status = observable("1", "outcome of the solve (a `Status` item)", dtype=np.int32,
+                                sweep=False)
 
 
-def solve_steady_state(model, config=SolverConfig()):
-    """The `SteadyState` (canonical periodic orbit) of a model's operating point."""
-    return steady_state(model.canonical(), config, solve_drive=model.solve_drive)
-
-
-def solve_point(model, config=SolverConfig()):
+def solve_point(model, config=SolverConfig(), *, throw=False):
     """Periodic steady state and all observables of one operating point.
 
     **Arguments:**
@@ -62,17 +66,21 @@ def solve_point(model, config=SolverConfig()):
     - `model`: a `SeriesSpringWing`, `ParallelSpringWing`, `NondimensionalSeries` or
       `NondimensionalParallel` holding scalars (use `jax.vmap` for batches).
     - `config`: a `SolverConfig`.
+    - `throw`: raise an error (`equinox.EquinoxRuntimeError`, with the `Status` message) when
+      the point does not converge, instead of returning NaN observables with
+      `converged = False`. For single points; sweeps keep the flags.
 
     **Returns:** a `PointResult`. Differentiable with `jax.grad` (implicit function theorem at
-    the periodic orbit); never raises for a point that fails under `vmap`.
+    the periodic orbit); with `throw=False`, never raises for a point that fails (under `vmap`
+    or not).
     """
-    ss = solve_steady_state(model, config)
+    ss = steady_state(model, config)
     obs = period_observables(ss, config.steps)
     osc = ss.oscillator
     scale = model.angle_scale()
     work = model.work_scale()
     nan = jnp.full_like(obs.amplitude, jnp.nan)
-    converged = ss.status == SUCCESS
+    converged = ss.status == Status.converged
     values = dict(
         wing_amplitude=scale * obs.amplitude,
         phase=obs.phase,
@@ -88,13 +96,16 @@ def solve_point(model, config=SolverConfig()):
         energy_residual=obs.energy_residual,
     )
     values = {k: jnp.where(converged, v, jnp.nan) for k, v in values.items()}
-    return PointResult(
+    result = PointResult(
         **values,
         converged=converged,
-        status=ss.status,
         residual=ss.residual,
-        newton_steps=ss.newton_steps,
+        iterations=ss.iterations,
+        status=ss.status,
     )
+    if throw:
+        result = ss.status.error_if(result, ~converged)
+    return result
 
 
 def point_timeseries(model, config=SolverConfig()):
@@ -104,7 +115,7 @@ def point_timeseries(model, config=SolverConfig()):
     `velocity`, `acceleration`, torques `aero`, `inertial`, `elastic`, `structural`, `motor`
     (N m for dimensional points, in units of `I w^2 th0` otherwise), `motor_power`.
     """
-    ss = solve_steady_state(model, config)
+    ss = steady_state(model, config)
     ts = period_timeseries(ss, config.steps)
     scale = model.angle_scale()
     if model.dimensional:
@@ -122,10 +133,10 @@ def point_timeseries(model, config=SolverConfig()):
     )
     for name in ("aero", "inertial", "elastic", "structural", "motor"):
         out[name] = ts[name] * torque_unit
-    return jax.tree.map(lambda x: jnp.where(ss.status == SUCCESS, x, jnp.nan), out)
+    return jax.tree.map(lambda x: jnp.where(ss.converged, x, jnp.nan), out)
 
 
 @eqx.filter_jit
-def solve_point_jit(model, config=SolverConfig()):
+def solve_point_jit(model, config=SolverConfig(), *, throw=False):
     """`solve_point` under `equinox.filter_jit`: compiled once per shape and configuration."""
-    return solve_point(model, config)
+    return solve_point(model, config, throw=throw)

@@ -1,4 +1,4 @@
-"""Exact periodic steady state by shooting on the half-period map.
+"""Exact periodic steady state by shooting on the half-period map (docs/model.md §5).
 
 The forcing of both models is odd-harmonic and the equation is odd in the state, so the periodic
 orbit is half-wave symmetric, `y(tau + pi) = -y(tau)`; and the damping is monotone, so this orbit
@@ -15,7 +15,7 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   (`optimistix` has Newton and Broyden solvers. A hand-written loop is kept because it traces
   the integration once per iteration: with `optimistix.Newton` the earlier Newton engine
   compiled 3x slower; not re-measured for Broyden.)
-- Non-dimensional points fix the wing amplitude at 1 instead of the drive (spec section 2): the
+- Non-dimensional points fix the wing amplitude at 1 instead of the drive (docs/model.md §3): the
   drive `D` becomes a third unknown with the residual `amplitude - 1`, where the amplitude is the
   first-harmonic least-squares fit accumulated as two extra states (`Fourier` integrals).
 
@@ -24,6 +24,7 @@ periodic orbit (a `jax.custom_jvp` rule; reverse mode is its transpose) with the
 at the root: the solver's iterations are never differentiated.
 """
 
+import dataclasses
 import functools
 
 import equinox as eqx
@@ -31,39 +32,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._canonical import (
-    ANGLE,
-    FOURIER_COS,
-    FOURIER_SIN,
-    SHOOTING_SIZE,
-    STATE_SIZE,
-    VELOCITY,
-    CanonicalOscillator,
-)
-from ._integrate import integrate, tableau_from_diffrax
+from ._canonical import ANGLE, VELOCITY, CanonicalOscillator
+from ._flow import first_harmonic, half_period
 
 
-@functools.cache
-def tableau():
-    """Dormand-Prince 8(5,3), the tableau of `diffrax.Dopri8`, run at fixed steps: its 8th order
-    makes 16 steps per half period enough for 1e-8 accuracy (tests/test_convergence.py).
+class Status(eqx.Enumeration):
+    """Outcome of a steady-state solve; each item's text says what happened."""
 
-    Imported lazily: a process that only calls an exported, pre-traced solver (the CLI's cold
-    start) never needs diffrax.
-    """
-    import diffrax as dfx
+    converged = "converged"
+    not_converged = (
+        "the shooting solve did not reach the periodicity tolerance (try more `steps` or a "
+        "larger `max_iterations`)"
+    )
+    non_finite = (
+        "non-finite values in the steady-state solve (parameters far outside the tested ranges?)"
+    )
 
-    return tableau_from_diffrax(dfx.Dopri8)
 
-# Status codes of a steady-state solve (`SteadyState.status`).
-SUCCESS = 0
-NOT_CONVERGED = 1
-NON_FINITE = 2
-STATUS_MESSAGES = {
-    SUCCESS: "converged",
-    NOT_CONVERGED: "the shooting solve did not converge to the periodicity tolerance",
-    NON_FINITE: "non-finite values in the solve",
-}
+def status_message(code):
+    """The message of a `Status` from its integer code (as stored by sweeps and exports)."""
+    return Status._index_to_message[int(code)]
 
 
 class SolverConfig(eqx.Module):
@@ -75,7 +63,7 @@ class SolverConfig(eqx.Module):
       errors of about 1e-8 in efficiency and 1e-10 in phase over `N` in [0.3, 30], `K_hat` in
       [0.2, 5], `gamma` in [0, 0.5]; `tests/test_convergence.py` shows the order study.
     - `rtol`, `atol`: step tolerances of the (quasi-)Newton solve on the shooting unknowns.
-    - `max_newton`: iteration cap of that solve (static).
+    - `max_iterations`: iteration cap of that (Broyden) solve (static).
     - `residual_tol`: a point is flagged as not converged when the periodicity residual
       (max-norm, canonical units) exceeds this.
     """
@@ -83,8 +71,12 @@ class SolverConfig(eqx.Module):
     steps: int = eqx.field(static=True, default=16)
     rtol: float = eqx.field(static=True, default=1e-11)
     atol: float = eqx.field(static=True, default=1e-11)
-    max_newton: int = eqx.field(static=True, default=30)
+    max_iterations: int = eqx.field(static=True, default=30)
     residual_tol: float = eqx.field(static=True, default=1e-8)
+
+    def to_dict(self):
+        """The settings as a plain `{field: value}` dict, in field order."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     def __check_init__(self):
         if not (isinstance(self.steps, int) and self.steps >= 4):
@@ -93,8 +85,9 @@ class SolverConfig(eqx.Module):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
                 raise ValueError(f"solver.{name} must be positive, got {value!r}")
-        if not (isinstance(self.max_newton, int) and self.max_newton >= 1):
-            raise ValueError(f"solver.max_newton must be an integer >= 1, got {self.max_newton!r}")
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ValueError(
+                f"solver.max_iterations must be an integer >= 1, got {self.max_iterations!r}")
 
 
 class SteadyState(eqx.Module):
@@ -105,34 +98,21 @@ class SteadyState(eqx.Module):
     - `oscillator`: the canonical oscillator, with the drive solved for if it was unknown.
     - `phase_start`: drive phase `tau0` of the wing's velocity reversal that starts the period.
     - `angle_start`: wing angle `p0` there (canonical units; positive or negative).
-    - `status`: `SUCCESS`, `NOT_CONVERGED` or `NON_FINITE`.
+    - `status`: a `Status` item.
     - `residual`: max-norm of the half-period periodicity residual.
-    - `newton_steps`: quasi-Newton iterations used (after the initial Jacobian).
+    - `iterations`: Broyden iterations used (after the initial Jacobian).
     """
 
     oscillator: CanonicalOscillator
     phase_start: jnp.ndarray
     angle_start: jnp.ndarray
-    status: jnp.ndarray
+    status: Status
     residual: jnp.ndarray
-    newton_steps: jnp.ndarray
+    iterations: jnp.ndarray
 
     @property
     def converged(self):
-        return self.status == SUCCESS
-
-
-def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
-    """Integrate over `[tau0, tau0 + pi]` from `(p0, 0)`; with the work states if `observables`."""
-    size = STATE_SIZE if observables else SHOOTING_SIZE
-    zero = jnp.zeros_like(p0)
-    y0 = (p0,) + (zero,) * (size - 1)
-    return integrate(osc.rates, tau0, y0, float(np.pi), steps, tableau(), save_nodes=save_nodes)
-
-
-def first_harmonic(y_end):
-    """`(alpha, beta)` of `p ~ alpha sin tau + beta cos tau` from the half-period Fourier states."""
-    return 2 / jnp.pi * y_end[FOURIER_SIN], 2 / jnp.pi * y_end[FOURIER_COS]
+        return self.status == Status.converged
 
 
 def _harmonic_balance(osc, solve_drive):
@@ -176,6 +156,16 @@ def _residual(osc, x, steps, solve_drive):
     return jnp.stack(r)
 
 
+class _BroydenState(eqx.Module):
+    """The carry of `_broyden`'s loop."""
+
+    x: jnp.ndarray
+    residual: jnp.ndarray
+    iteration: jnp.ndarray
+    inverse: jnp.ndarray
+    done: jnp.ndarray
+
+
 def _broyden(fn, x0, config):
     """Quasi-Newton root of `fn`: the exact Jacobian (forward mode, value and Jacobian in one
     pass) at the start, then Broyden's rank-one updates of its inverse.
@@ -184,7 +174,7 @@ def _broyden(fn, x0, config):
     residual and a Jacobian (8x as much for three unknowns). From the harmonic-balance start
     it takes about 6 iterations where Newton takes 4, and the solve is about 2.5x faster
     (`benchmarks/README.md`, "What changed in the engine"). Stops when the step is below
-    `atol + rtol |x|` (componentwise), or after `max_newton` iterations.
+    `atol + rtol |x|` (componentwise), or after `max_iterations` iterations.
 
     **Returns:** the root and `(residual, iterations, step_converged)`, `residual` the
     max-norm residual at the returned root. (Derivatives need the Jacobian at the root, which
@@ -196,26 +186,27 @@ def _broyden(fn, x0, config):
         return r, r
 
     jac0, r0 = jax.jacfwd(with_aux, has_aux=True)(x0)
-    inv0 = jnp.linalg.inv(jac0)
+    init = _BroydenState(x=x0, residual=r0, iteration=jnp.array(0),
+                         inverse=jnp.linalg.inv(jac0), done=jnp.array(False))
 
-    def cond(carry):
-        return (carry[2] < config.max_newton) & ~carry[4]
+    def cond(c):
+        return (c.iteration < config.max_iterations) & ~c.done
 
-    def body(carry):
-        x, r, i, inv, _ = carry
-        dx = -inv @ r
-        x1 = x + dx
+    def body(c):
+        dx = -c.inverse @ c.residual
+        x1 = c.x + dx
         r1 = fn(x1)
         # "Good" Broyden update of the inverse (Sherman-Morrison form).
-        u = inv @ (r1 - r)
+        u = c.inverse @ (r1 - c.residual)
         denom = dx @ u
-        inv = inv + jnp.outer(dx - u, dx @ inv) / jnp.where(denom == 0, 1.0, denom)
-        done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(x))
-        return x1, r1, i + 1, inv, done
+        inverse = c.inverse + jnp.outer(dx - u, dx @ c.inverse) / jnp.where(
+            denom == 0, 1.0, denom)
+        done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(c.x))
+        return _BroydenState(x=x1, residual=r1, iteration=c.iteration + 1, inverse=inverse,
+                             done=done)
 
-    init = (x0, r0, jnp.array(0), inv0, jnp.array(False))
-    x, r, iters, _, done = jax.lax.while_loop(cond, body, init)
-    return x, (jnp.max(jnp.abs(r)), iters, done)
+    c = jax.lax.while_loop(cond, body, init)
+    return c.x, (jnp.max(jnp.abs(c.residual)), c.iteration, c.done)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
@@ -254,7 +245,7 @@ def _zero_tangent(a):
     return np.zeros(a.shape, dtype=jax.dtypes.float0)
 
 
-def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
+def solve_canonical(osc, config=SolverConfig(), *, solve_drive=False):
     """Periodic steady state of one canonical operating point.
 
     **Arguments:**
@@ -262,14 +253,15 @@ def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
     - `osc`: a `CanonicalOscillator`.
     - `config`: a `SolverConfig`.
     - `solve_drive`: if `True`, the drive is unknown and the first-harmonic wing amplitude is
-      fixed at 1 (the non-dimensional points of spec section 2).
+      fixed at 1 (the non-dimensional points, docs/model.md §3).
 
     **Returns:** a `SteadyState`. Never raises on a failed point: `status` flags it.
     """
     x, (res, iters, step_ok) = _shoot(osc, config, solve_drive)
     finite = jnp.all(jnp.isfinite(x)) & jnp.isfinite(res)
     ok = step_ok & (res <= config.residual_tol)
-    status = jnp.where(finite, jnp.where(ok, SUCCESS, NOT_CONVERGED), NON_FINITE)
+    status = Status.where(finite, Status.where(ok, Status.converged, Status.not_converged),
+                          Status.non_finite)
     solved = osc.with_drive(x[2]) if solve_drive else osc
     return SteadyState(
         oscillator=solved,
@@ -277,5 +269,18 @@ def steady_state(osc, config=SolverConfig(), *, solve_drive=False):
         angle_start=x[1],
         status=status,
         residual=res,
-        newton_steps=iters,
+        iterations=iters,
     )
+
+
+def steady_state(model, config=SolverConfig()):
+    """The periodic steady state of a model's operating point, as a `SteadyState` (the orbit in
+    the canonical form of docs/model.md §5; `solve_point` turns it into observables).
+
+    **Arguments:**
+
+    - `model`: a `SeriesSpringWing`, `ParallelSpringWing`, `NondimensionalSeries` or
+      `NondimensionalParallel` of scalars.
+    - `config`: a `SolverConfig`.
+    """
+    return solve_canonical(model.canonical(), config, solve_drive=model.solve_drive)

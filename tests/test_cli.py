@@ -210,7 +210,7 @@ BAD = {
                                      ["--frequency", "does not apply", "nondimensional"]),
     "negative-loss-nondimensional": (_with(NONDIMENSIONAL, loss="-0.1"),
                                      ["loss", "non-negative"]),
-    "zero-weis-fogh": (_with(NONDIMENSIONAL, weis_fogh="0"), ["weis_fogh", "positive"]),
+    "zero-weis-fogh": (_with(NONDIMENSIONAL, weis_fogh="0"), ["--weis-fogh", "positive"]),
     "unknown-option": (_with(SERIES, bogus="1"), ["--bogus"]),
     "unknown-model": (_with(NONDIMENSIONAL, model="wing"), ["--model", "'wing'"]),
     "too-few-steps": (_with(SERIES, steps="2"), ["steps", ">= 4"]),

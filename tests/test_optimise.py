@@ -6,12 +6,11 @@ import numpy as np
 import pytest
 
 import springwing_jax as sw
-from springwing_jax.optimise import (
+from springwing_jax import (
     efficiency_gradient,
     minimum_gradient_stiffness,
-    optimal_reduced_stiffness,
     optimal_stiffness,
-    solve_optimal_reduced_stiffness,
+    optimal_stiffness_jit,
 )
 
 N = jnp.array([1.0, 3.0, 10.0])
@@ -26,7 +25,8 @@ def _dense_scan(n, loss, k_star, objective, half_width=0.05, count=201):
 
 @pytest.mark.parametrize("objective", ["gain", "efficiency"])
 def test_optimal_reduced_stiffness_is_a_true_maximum(objective):
-    opt = jax.jit(jax.vmap(lambda n, g: optimal_reduced_stiffness(n, g, objective)))(N, LOSS)
+    opt = jax.jit(jax.vmap(lambda n, g: optimal_stiffness(sw.NondimensionalSeries(n, 1.0, g),
+                                                          objective)))(N, LOSS)
     assert bool(jnp.all(opt.converged))
     for i in range(len(N)):
         best = float(getattr(opt, objective)[i])
@@ -41,15 +41,14 @@ def test_optimal_reduced_stiffness_is_a_true_maximum(objective):
 def test_gain_optimum_matches_describing_function_at_low_drag():
     # K* = 1 + c^2 + ... with c = gamma + 8/(3 pi N): the harmonic-balance optimum of the gain,
     # exact as N -> infinity. At N = 30, gamma = 0 the non-sinusoidal correction is tiny.
-    opt = solve_optimal_reduced_stiffness(jnp.array(30.0), jnp.array(0.0), "gain")
+    opt = optimal_stiffness_jit(sw.NondimensionalSeries(30.0, 1.0, 0.0), "gain")
     c = 8 / (3 * np.pi * 30.0)
     assert float(opt.reduced_stiffness) == pytest.approx(1 + c**2, rel=2e-4)
 
 
 def test_dimensional_optimal_stiffness_is_a_true_maximum():
     inertia, drag, loss, amp, freq = 11.5e-3, 1.07e-3, 0.1, np.deg2rad(30.0), 1.0
-    opt = jax.jit(optimal_stiffness)(jnp.array(inertia), jnp.array(drag), jnp.array(loss),
-                                     jnp.array(amp), jnp.array(freq))
+    opt = optimal_stiffness_jit(sw.SeriesSpringWing(inertia, 1.0, drag, loss, amp, freq))
     assert bool(opt.converged)
     k_star = float(opt.stiffness)
     ks = k_star * jnp.linspace(0.95, 1.05, 201)
@@ -63,7 +62,8 @@ def test_dimensional_optimal_stiffness_is_a_true_maximum():
 @jax.jit
 def _gradient_and_hvp(n, k, g):
     """`grad eta` over (N, K_hat) and its K_hat derivative `H e_K`, in one compiled function."""
-    return jax.jvp(lambda kk: efficiency_gradient(n, kk, g), (k,), (jnp.ones_like(k),))
+    return jax.jvp(lambda kk: efficiency_gradient(sw.NondimensionalSeries(n, kk, g)), (k,),
+                   (jnp.ones_like(k),))
 
 
 def test_hessian_vector_product_against_finite_differences():
@@ -76,7 +76,7 @@ def test_hessian_vector_product_against_finite_differences():
 
 def test_minimum_gradient_is_a_true_minimum():
     n, g = jnp.array(3.0), jnp.array(0.2)
-    res = jax.jit(minimum_gradient_stiffness)(n, g)
+    res = jax.jit(minimum_gradient_stiffness)(sw.NondimensionalSeries(n, 1.0, g))
     assert bool(res.converged)
     k_star = float(res.reduced_stiffness)
     norms = [float(jnp.linalg.norm(_gradient_and_hvp(n, jnp.array(k), g)[0]))
@@ -89,4 +89,4 @@ def test_minimum_gradient_is_a_true_minimum():
 
 def test_bad_objective():
     with pytest.raises(ValueError, match="objective"):
-        optimal_reduced_stiffness(jnp.array(3.0), jnp.array(0.1), "speed")
+        optimal_stiffness(sw.NondimensionalSeries(3.0, 1.0, 0.1), "speed")

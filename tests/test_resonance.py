@@ -8,7 +8,7 @@ from helpers import scipy_reference
 from scipy.optimize import minimize_scalar
 
 import springwing_jax as sw
-from springwing_jax.resonance import polyfit_resonance, resonance
+from springwing_jax import polyfit_resonance, resonance
 
 INERTIA, K, GAMMA = 11.5e-3, 0.416, 1.07e-3
 CASES = [  # (loss, motor amplitude in degrees)

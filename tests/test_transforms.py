@@ -153,7 +153,7 @@ def test_jit_does_not_recompile_for_new_values():
 
 
 def test_failed_points_are_flagged_not_raised():
-    """Under vmap a point that cannot be solved is flagged (converged False, a non-SUCCESS
+    """Under vmap a point that cannot be solved is flagged (converged False, a non-`converged`
     status, NaN observables) and does not spoil its neighbours. N = 1e-4 (extreme drag) and
     K_hat = 1e6 (a spring far too stiff for the fixed step count) overflow the integration."""
     weis_fogh = np.array([3.6, 1e-4, 3.6, 3.6])
@@ -163,7 +163,8 @@ def test_failed_points_are_flagged_not_raised():
                             reduced_stiffness=reduced_stiffness, loss=loss))
     bad = np.array([False, True, True, False])
     np.testing.assert_array_equal(r.converged, ~bad)
-    assert np.all(r.status[bad] != 0) and np.all(r.status[~bad] == 0)
+    ok = np.asarray(r.status == sw.Status.converged)
+    assert np.all(~ok[bad]) and np.all(ok[~bad])
     for name in ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh",
                  "reduced_stiffness", "forcing_amplitude", "work_aero", "work_structural",
                  "work_motor_net", "work_motor_positive", "energy_residual"):
@@ -184,9 +185,9 @@ def test_newton_cap_is_flagged():
     """
     fields = _random_series(1, seed=3)
     solve = jax.jit(sw.solve_point, static_argnums=1)
-    r = solve(_series([fields[k][0] for k in SERIES_FIELDS]), sw.SolverConfig(max_newton=1))
+    r = solve(_series([fields[k][0] for k in SERIES_FIELDS]), sw.SolverConfig(max_iterations=1))
     assert not bool(r.converged)
-    assert int(r.status) == 1  # NOT_CONVERGED
+    assert bool(r.status == sw.Status.not_converged)
     assert np.isfinite(r.residual) and r.residual > sw.SolverConfig().residual_tol
     assert np.isnan(r.efficiency) and np.isnan(r.wing_amplitude) and np.isnan(r.gain)
 
@@ -238,7 +239,7 @@ def test_valid_edge_values_accepted():
     sw.ParallelSpringWing(**{**GOOD_PARALLEL, "drag": 0.0, "loss": 0.0})
 
 
-@pytest.mark.parametrize("field, value", [("steps", 2), ("max_newton", 0), ("rtol", -1.0),
+@pytest.mark.parametrize("field, value", [("steps", 2), ("max_iterations", 0), ("rtol", -1.0),
                                           ("residual_tol", float("inf"))])
 def test_invalid_solver_config_raises(field, value):
     with pytest.raises(ValueError, match=field):

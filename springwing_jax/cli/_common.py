@@ -84,32 +84,46 @@ def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplit
     names = parameter_names(model, form)
     for key in given:
         if key not in names:
-            raise UserError(f"--{key.replace('_', '-')} does not apply to a {form} {model} system")
+            raise UserError(f"{flag(key)} does not apply to a {form} {model} system")
     for key in names:
         if key not in given:
-            raise UserError(f"--{key.replace('_', '-')} is required for a {form} {model} system")
+            raise UserError(f"{flag(key)} is required for a {form} {model} system")
     return form, given
 
 
-def check_finite_flags(values):
-    for key, value in values.items():
-        if not math.isfinite(value):
-            raise UserError(f"--{key.replace('_', '-')} must be finite, got {value}")
+def build_model(model, form, values):
+    """`make_model` from flag values (user units), its errors naming the flag."""
+    from .._parameters import make_model
+    from ..models import ParameterError
+
+    try:
+        return make_model(model, form, values)
+    except ParameterError as err:
+        raise UserError(f"{flag(err.name)} {err.problem}") from None
+    except ValueError as err:
+        raise UserError(str(err)) from None
 
 
 def series_system(inertia, stiffness, drag, loss, motor_amplitude, frequency, need):
-    """A dimensional series system from CLI flags; `need` lists the flags that must be given."""
-    from .._parameters import make_model
-
+    """A dimensional series system from CLI flags; `need` lists the flags that must be given
+    (the others are filled with a placeholder 1.0: the analysis ignores them)."""
     flags = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss,
                  motor_amplitude=motor_amplitude, frequency=frequency)
     for key in need:
         if flags[key] is None:
-            raise UserError(f"--{key.replace('_', '-')} is required")
-    given = {k: v for k, v in flags.items() if v is not None}
-    check_finite_flags(given)
-    values = {k: given.get(k, 1.0) for k in flags}
+            raise UserError(f"{flag(key)} is required")
+    for key, value in flags.items():
+        if value is not None and key not in need:
+            raise UserError(f"{flag(key)} does not apply here")
+    return build_model("series", "dimensional", {k: 1.0 if v is None else v
+                                                 for k, v in flags.items()})
+
+
+def solver_config(steps):
+    """The `SolverConfig` of the `--steps` flag."""
+    import springwing_jax as sw
+
     try:
-        return make_model("series", "dimensional", values)
+        return sw.SolverConfig(steps=steps)
     except ValueError as err:
-        raise UserError(str(err)) from None
+        raise UserError(f"--steps: {err}") from None

@@ -18,10 +18,12 @@ from ._common import (
     StiffnessOpt,
     UserError,
     WeisFoghOpt,
-    check_finite_flags,
+    build_model,
     emit,
     enable_compilation_cache,
+    flag,
     series_system,
+    solver_config,
 )
 
 
@@ -38,30 +40,28 @@ def resonance(
 ):
     """Exact resonant frequency, peak gain and quality factor of a dimensional series system."""
     if model != "series":
-        raise UserError("--model: resonance is defined for the series system (spec section 3)")
+        raise UserError("--model: resonance is defined for the series system (the parallel "
+                        "model has no kinematic gain)")
     system = series_system(inertia, stiffness, drag, loss, motor_amplitude, None,
-                            ("inertia", "stiffness", "drag", "loss", "motor_amplitude"))
+                           ("inertia", "stiffness", "drag", "loss", "motor_amplitude"))
+    config = solver_config(steps)
     enable_compilation_cache()
     import equinox as eqx
 
     import springwing_jax as sw
 
-    from ..resonance import PAPER_FREQUENCIES, polyfit_resonance, sampled_gains, solve_resonance
-
-    config = sw.SolverConfig(steps=steps)
-    res = solve_resonance(system, config)
-    gains = eqx.filter_jit(sampled_gains)(system, PAPER_FREQUENCIES, config)
-    f_poly, g_poly = polyfit_resonance(PAPER_FREQUENCIES, gains)
-    keys = ("resonant_frequency", "peak_gain", "quality_factor", "lower_frequency",
-            "upper_frequency", "natural_frequency", "weis_fogh", "reduced_stiffness",
-            "bennett_frequency", "efficiency")
+    res = sw.resonance_jit(system, config)
+    gains = eqx.filter_jit(sw.sampled_gains)(system, sw.PAPER_FREQUENCIES, config)
+    f_poly, g_poly = sw.polyfit_resonance(sw.PAPER_FREQUENCIES, gains)
+    reported = {k: o for k, o in sw.observables(sw.Resonance).items()
+                if o.sweep and k != "converged"}
     out = {"model": "series", "motor_amplitude": motor_amplitude}
-    out.update({k: float(getattr(res, k)) for k in keys})
+    out.update({k: float(getattr(res, k)) for k in reported})
     out["polyfit_resonant_frequency"] = f_poly
     out["polyfit_peak_gain"] = g_poly
     out["quality_factor_paper_fit"] = float(sw.closed_forms.quality_factor_fit(res.weis_fogh))
     out["converged"] = bool(res.converged)
-    units = {k: "Hz" for k in keys if k.endswith("frequency")}
+    units = {k: o.unit for k, o in reported.items() if o.unit != "1"}
     units.update(polyfit_resonant_frequency="Hz", motor_amplitude="deg")
     emit(out, as_json, "springwing resonance: dimensional series system", units)
 
@@ -93,37 +93,26 @@ def optimise(
         raise UserError(f"--k-min/--k-max must satisfy 0 < k_min < k_max, got {k_min}, {k_max}")
     nondim = weis_fogh is not None
     if nondim:
-        for flag, val in (("inertia", inertia), ("drag", drag),
-                          ("motor-amplitude", motor_amplitude), ("frequency", frequency)):
+        for name, val in (("inertia", inertia), ("drag", drag),
+                          ("motor_amplitude", motor_amplitude), ("frequency", frequency)):
             if val is not None:
-                raise UserError(f"--{flag} does not apply with --weis-fogh")
-        check_finite_flags({"weis_fogh": weis_fogh, "loss": loss})
-        if weis_fogh <= 0:
-            raise UserError(f"--weis-fogh must be positive, got {weis_fogh}")
-        if loss < 0:
-            raise UserError(f"--loss must be non-negative, got {loss}")
+                raise UserError(f"{flag(name)} does not apply with --weis-fogh")
+        # The reduced stiffness is what the optimiser solves for; 1.0 is a placeholder.
+        system = build_model("series", "nondimensional",
+                             dict(weis_fogh=weis_fogh, reduced_stiffness=1.0, loss=loss))
     else:
         system = series_system(inertia, None, drag, loss, motor_amplitude, frequency,
-                                ("inertia", "drag", "motor_amplitude", "frequency"))
+                               ("inertia", "drag", "loss", "motor_amplitude", "frequency"))
+    config = solver_config(steps)
     enable_compilation_cache()
-    import jax.numpy as jnp
-
     import springwing_jax as sw
 
-    from ..optimise import solve_optimal_reduced_stiffness, solve_optimal_stiffness
-
-    config = sw.SolverConfig(steps=steps)
-    bounds = (k_min, k_max)
+    res = sw.optimal_stiffness_jit(system, objective, config, bounds=(k_min, k_max))
     if nondim:
-        res = solve_optimal_reduced_stiffness(jnp.asarray(weis_fogh), jnp.asarray(loss),
-                                              objective, config, bounds)
         out = {"model": "series", "form": "nondimensional", "weis_fogh": weis_fogh,
                "loss": loss, "objective": objective}
         keys = ("reduced_stiffness", "gain", "efficiency", "bennett_reduced_stiffness")
     else:
-        res = solve_optimal_stiffness(system.inertia, system.drag, system.loss,
-                                      system.motor_amplitude, system.frequency, objective,
-                                      config, bounds)
         out = {"model": "series", "form": "dimensional", "inertia": inertia, "drag": drag,
                "loss": loss, "motor_amplitude": motor_amplitude, "frequency": frequency,
                "objective": objective}
@@ -131,8 +120,9 @@ def optimise(
                 "bennett_reduced_stiffness")
     out.update({k: float(getattr(res, k)) for k in keys})
     out["converged"] = bool(res.converged)
+    units = {k: o.unit for k, o in sw.observables(sw.StiffnessOptimum).items() if o.unit != "1"}
     emit(out, as_json, f"springwing optimise: maximise {objective}",
-          {"stiffness": "N m/rad", "motor_amplitude": "deg", "frequency": "Hz"})
+         {**units, "motor_amplitude": "deg", "frequency": "Hz"})
     if not res.converged:
         typer.echo("warning: the optimum lies at a bound of the search or a solve failed",
                    err=True)

@@ -15,11 +15,11 @@ from ._common import (
     ModelOpt,
     StepsOpt,
     StiffnessOpt,
-    UserError,
     WeisFoghOpt,
-    check_finite_flags,
+    build_model,
     enable_compilation_cache,
     print_table,
+    solver_config,
     system_values,
     to_json,
 )
@@ -42,39 +42,25 @@ def point(
 ):
     """Solve one operating point on its exact periodic steady state and print the observables."""
     form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
-                                  torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
-    check_finite_flags(values)
-    import springwing_jax as sw
-
-    from .._parameters import UNITS, make_model
-
-    try:
-        system = make_model(model, form, values)
-        config = sw.SolverConfig(steps=steps)
-    except ValueError as err:
-        raise UserError(str(err)) from None
-    del system  # validated; the exported function rebuilds it from the same values
+                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
+    system = build_model(model, form, values)  # validated; the exported function rebuilds it
+    config = solver_config(steps)
     from .._exported import exported_point
+    from .._observable import observables
+    from .._parameters import UNITS
+    from .._point import PointResult
+    from .._steady import status_message
 
     result = exported_point(model, form, config, enable_compilation_cache())(values)
-    out = {"model": model, "form": form}
-    out.update(values)
-    keys = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
-            "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
-            "work_motor_positive", "energy_residual", "residual")
-    res = {k: result[k] for k in keys}
-    if model == "parallel":
-        res.pop("gain")
-    res["converged"] = bool(result["converged"])
-    res["status"] = sw.STATUS_MESSAGES[int(result["status"])]
-    out.update(res)
+    reported = {k: o for k, o in observables(PointResult, system).items() if o.sweep}
+    res = {k: o.dtype(result[k]).item() for k, o in reported.items()}
+    res["status"] = status_message(int(result["status"]))
+    out = {"model": model, "form": form, **values, **res}
     if as_json:
         typer.echo(to_json(out))
         return
-    work_unit = "J" if form == "dimensional" else "(I w^2 th0^2)"
-    units = {"wing_amplitude": "rad", "phase": "rad", **{k: work_unit for k in keys
-             if k.startswith("work_")}}
-    rows = [(k, v, UNITS.get(k, "")) for k, v in values.items()]
+    units = {k: ("" if o.unit == "1" else o.unit) for k, o in reported.items()}
+    rows = [(k, v, "" if UNITS[k] == "1" else UNITS[k]) for k, v in values.items()]
     rows += [(k, v, units.get(k, "")) for k, v in res.items()]
     print_table(rows, f"springwing point: {form} {model} system")
     if not res["converged"]:

@@ -1,10 +1,41 @@
-"""The abstract operating point: a model with its drive, reducible to canonical form."""
+"""The abstract operating point: a model with its drive, reducible to canonical form.
+
+Each model declares its parameters once, with `parameter(...)` (unit, description, whether zero
+is allowed); validation, the CLI and sweep vocabulary (`_parameters.py`) read them back.
+"""
 
 import abc
+import dataclasses
 
 import equinox as eqx
 import jax
 import numpy as np
+
+_KEY = "springwing_parameter"
+
+
+def parameter(unit, description, *, nonnegative=False):
+    """An `eqx.field` declaring a model parameter: its SI `unit` (angles in rad), a one-line
+    `description`, and whether it may be zero (`nonnegative`; otherwise it must be positive).
+    Every parameter must be finite."""
+    return eqx.field(metadata={_KEY: dict(unit=unit, description=description,
+                                          nonnegative=nonnegative)})
+
+
+def parameters(model):
+    """`{name: {"unit", "description", "nonnegative"}}` of a model class or instance, in order."""
+    cls = model if isinstance(model, type) else type(model)
+    return {f.name: f.metadata[_KEY] for f in dataclasses.fields(cls) if _KEY in f.metadata}
+
+
+class ParameterError(ValueError):
+    """An invalid model parameter. `str(err)` is `"<name> <problem>"`; the CLI names the flag
+    instead (`--<name> <problem>`)."""
+
+    def __init__(self, name, problem):
+        super().__init__(f"{name} {problem}")
+        self.name = name
+        self.problem = problem
 
 
 def check_field(name, value, *, positive=False, nonnegative=False):
@@ -17,13 +48,13 @@ def check_field(name, value, *, positive=False, nonnegative=False):
         return
     arr = np.asarray(value, dtype=float)
     if arr.size == 0:
-        raise ValueError(f"{name} is empty")
+        raise ParameterError(name, "is empty")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {_show(arr, ~np.isfinite(arr))}")
+        raise ParameterError(name, f"must be finite, got {_show(arr, ~np.isfinite(arr))}")
     if positive and not np.all(arr > 0):
-        raise ValueError(f"{name} must be positive, got {_show(arr, ~(arr > 0))}")
+        raise ParameterError(name, f"must be positive, got {_show(arr, ~(arr > 0))}")
     if nonnegative and not np.all(arr >= 0):
-        raise ValueError(f"{name} must be non-negative, got {_show(arr, ~(arr >= 0))}")
+        raise ParameterError(name, f"must be non-negative, got {_show(arr, ~(arr >= 0))}")
 
 
 def _show(arr, bad):
@@ -52,6 +83,11 @@ class AbstractSpringWing(eqx.Module):
     @abc.abstractmethod
     def work_scale(self):
         """Canonical work unit `I w^2 s^2` (J for dimensional points; 1 for non-dimensional)."""
+
+    def __check_init__(self):
+        for name, meta in parameters(self).items():
+            check_field(name, getattr(self, name), positive=not meta["nonnegative"],
+                        nonnegative=meta["nonnegative"])
 
     @property
     def solve_drive(self):

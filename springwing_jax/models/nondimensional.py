@@ -1,26 +1,24 @@
-"""Non-dimensional operating points `(N, K_hat, gamma)` (spec section 2).
+"""Non-dimensional operating points `(N, K_hat, gamma)` (docs/model.md eq. (M3)).
 
 `q'' + K q + gamma K q' + (1/N) |q'| q' = T_hat(tau)` with `q = th / th0`. The wing amplitude is
 1 by construction and the forcing amplitude is the unknown that makes it so.
 """
 
 import jax.numpy as jnp
+from jaxtyping import ArrayLike, Float
 
 from .._canonical import CanonicalOscillator
-from ._base import AbstractSpringWing, check_field
+from ._base import AbstractSpringWing, parameter
 
 
 class _AbstractNondimensional(AbstractSpringWing):
-    weis_fogh: jnp.ndarray
-    reduced_stiffness: jnp.ndarray
-    loss: jnp.ndarray
+    weis_fogh: Float[ArrayLike, "*batch"] = parameter("1", "Weis-Fogh number N")
+    reduced_stiffness: Float[ArrayLike, "*batch"] = parameter(
+        "1", "reduced stiffness K_hat = k / (I w^2)")
+    loss: Float[ArrayLike, "*batch"] = parameter(
+        "1", "structural loss factor gamma", nonnegative=True)
 
     dimensional = False
-
-    def __check_init__(self):
-        check_field("weis_fogh", self.weis_fogh, positive=True)
-        check_field("reduced_stiffness", self.reduced_stiffness, positive=True)
-        check_field("loss", self.loss, nonnegative=True)
 
     def angle_scale(self):
         return jnp.ones_like(self.weis_fogh)

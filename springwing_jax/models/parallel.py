@@ -1,9 +1,10 @@
-"""The parallel spring-wing system (spec section 1)."""
+"""The parallel spring-wing system (docs/model.md eq. (M1))."""
 
 import jax.numpy as jnp
+from jaxtyping import ArrayLike, Float
 
 from .._canonical import CanonicalOscillator
-from ._base import AbstractSpringWing, check_field
+from ._base import AbstractSpringWing, parameter
 
 
 class ParallelSpringWing(AbstractSpringWing):
@@ -17,34 +18,21 @@ class ParallelSpringWing(AbstractSpringWing):
     The canonical angle scale is `s = T0 / (I w^2)`, the angle a free inertia reaches.
     """
 
-    inertia: jnp.ndarray
-    stiffness: jnp.ndarray
-    drag: jnp.ndarray
-    loss: jnp.ndarray
-    torque_amplitude: jnp.ndarray
-    frequency: jnp.ndarray
+    inertia: Float[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
+    stiffness: Float[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
+    drag: Float[ArrayLike, "*batch"] = parameter(
+        "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
+    loss: Float[ArrayLike, "*batch"] = parameter(
+        "1", "structural loss factor gamma", nonnegative=True)
+    torque_amplitude: Float[ArrayLike, "*batch"] = parameter("N m", "applied torque amplitude T0")
+    frequency: Float[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = False
     dimensional = True
 
-    def __check_init__(self):
-        for name in ("inertia", "stiffness", "torque_amplitude", "frequency"):
-            check_field(name, getattr(self, name), positive=True)
-        for name in ("drag", "loss"):
-            check_field(name, getattr(self, name), nonnegative=True)
-
     @property
     def omega(self):
         return 2 * jnp.pi * self.frequency
-
-    def vector_field(self, t, y, args=None):
-        """Dimensional right-hand side for `y = (th, th')`, signature as `diffrax.ODETerm`."""
-        th, thdot = y[0], y[1]
-        w = self.omega
-        torque = self.torque_amplitude * jnp.sin(w * t)
-        spring = self.stiffness * th + self.loss * self.stiffness / w * thdot
-        acc = (torque - spring - self.drag * jnp.abs(thdot) * thdot) / self.inertia
-        return jnp.stack([thdot, acc])
 
     def angle_scale(self):
         return self.torque_amplitude / (self.inertia * self.omega**2)

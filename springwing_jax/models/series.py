@@ -1,9 +1,10 @@
-"""The series spring-wing system (spec section 1, paper eq. for the series model)."""
+"""The series spring-wing system (docs/model.md eq. (M2))."""
 
 import jax.numpy as jnp
+from jaxtyping import ArrayLike, Float
 
 from .._canonical import CanonicalOscillator
-from ._base import AbstractSpringWing, check_field
+from ._base import AbstractSpringWing, parameter
 
 
 class SeriesSpringWing(AbstractSpringWing):
@@ -21,34 +22,21 @@ class SeriesSpringWing(AbstractSpringWing):
     - `frequency`: drive frequency `f` (Hz), `w = 2 pi f`.
     """
 
-    inertia: jnp.ndarray
-    stiffness: jnp.ndarray
-    drag: jnp.ndarray
-    loss: jnp.ndarray
-    motor_amplitude: jnp.ndarray
-    frequency: jnp.ndarray
+    inertia: Float[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
+    stiffness: Float[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
+    drag: Float[ArrayLike, "*batch"] = parameter(
+        "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
+    loss: Float[ArrayLike, "*batch"] = parameter(
+        "1", "structural loss factor gamma", nonnegative=True)
+    motor_amplitude: Float[ArrayLike, "*batch"] = parameter("rad", "motor angle amplitude ph0")
+    frequency: Float[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = True
     dimensional = True
 
-    def __check_init__(self):
-        for name in ("inertia", "stiffness", "motor_amplitude", "frequency"):
-            check_field(name, getattr(self, name), positive=True)
-        for name in ("drag", "loss"):
-            check_field(name, getattr(self, name), nonnegative=True)
-
     @property
     def omega(self):
         return 2 * jnp.pi * self.frequency
-
-    def vector_field(self, t, y, args=None):
-        """Dimensional right-hand side for `y = (th, th')`, signature as `diffrax.ODETerm`."""
-        th, thdot = y[0], y[1]
-        w = self.omega
-        ph, phdot = self.motor_amplitude * jnp.sin(w * t), self.motor_amplitude * w * jnp.cos(w * t)
-        torque = self.stiffness * (ph - th) + self.loss * self.stiffness / w * (phdot - thdot)
-        acc = (torque - self.drag * jnp.abs(thdot) * thdot) / self.inertia
-        return jnp.stack([thdot, acc])
 
     def angle_scale(self):
         return self.motor_amplitude

@@ -1,4 +1,4 @@
-"""Resonance of a dimensional series system and its quality factor (spec section 3).
+"""Resonance of a dimensional series system and its quality factor (docs/model.md §4.4).
 
 For a fixed motor amplitude the resonant frequency `f_r` maximises the kinematic gain `G_K(f)`.
 It is found from the exact derivative `dG_K/df` (forward mode through the steady state, via the
@@ -12,8 +12,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Bool, Float
 
 from ._maximise import search
+from ._observable import observable
 from ._point import solve_point
 from ._steady import SolverConfig
 from .closed_forms import bennett_frequency
@@ -25,28 +27,29 @@ PAPER_FREQUENCIES = np.round(np.arange(0.5, 4.0 + 1e-9, 0.2), 10)
 
 
 class Resonance(eqx.Module):
-    """Resonance of one series system at one motor amplitude.
+    """Resonance of one series system at one motor amplitude. `quality_factor` is NaN when the
+    gain never falls to half its peak below `f_r` (`has_lower_half` False)."""
 
-    **Fields:** `resonant_frequency` (Hz), `peak_gain`, `quality_factor`, `lower_frequency` and
-    `upper_frequency` (Hz, half-maximum), `natural_frequency` (Hz), `weis_fogh` and
-    `reduced_stiffness` at resonance, `bennett_frequency` (Hz, `f_n / (1 + 4/N^2)^(1/4)` at that
-    `N`), `efficiency` at resonance, `converged` (peak bracketed, derivative sign change and all
-    steady states converged), `has_lower_half` (the gain falls to half its peak below `f_r`;
-    when it does not, `quality_factor` is NaN).
-    """
-
-    resonant_frequency: jnp.ndarray
-    peak_gain: jnp.ndarray
-    quality_factor: jnp.ndarray
-    lower_frequency: jnp.ndarray
-    upper_frequency: jnp.ndarray
-    natural_frequency: jnp.ndarray
-    weis_fogh: jnp.ndarray
-    reduced_stiffness: jnp.ndarray
-    bennett_frequency: jnp.ndarray
-    efficiency: jnp.ndarray
-    converged: jnp.ndarray
-    has_lower_half: jnp.ndarray
+    resonant_frequency: Float[Array, "*batch"] = observable(
+        "Hz", "frequency of maximum kinematic gain")
+    peak_gain: Float[Array, "*batch"] = observable("1", "kinematic gain at resonance")
+    quality_factor: Float[Array, "*batch"] = observable(
+        "1", "Q = f_r / (f_hi - f_lo), full width at half the peak gain")
+    lower_frequency: Float[Array, "*batch"] = observable(
+        "Hz", "half-maximum frequency below resonance")
+    upper_frequency: Float[Array, "*batch"] = observable(
+        "Hz", "half-maximum frequency above resonance")
+    natural_frequency: Float[Array, "*batch"] = observable("Hz", "sqrt(k / I) / (2 pi)")
+    weis_fogh: Float[Array, "*batch"] = observable("1", "Weis-Fogh number at resonance")
+    reduced_stiffness: Float[Array, "*batch"] = observable(
+        "1", "reduced stiffness at resonance")
+    bennett_frequency: Float[Array, "*batch"] = observable(
+        "Hz", "f_n / (1 + 4/N^2)^(1/4) at that N")
+    efficiency: Float[Array, "*batch"] = observable("1", "dynamic efficiency at resonance")
+    converged: Bool[Array, "*batch"] = observable(
+        "1", "peak bracketed and all solves converged", dtype=np.bool_)
+    has_lower_half: Bool[Array, "*batch"] = observable(
+        "1", "the gain falls to half its peak below resonance", dtype=np.bool_, sweep=False)
 
 
 def resonance(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
@@ -62,7 +65,8 @@ def resonance(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0))
     **Returns:** a `Resonance`.
     """
     if not isinstance(system, SeriesSpringWing):
-        raise TypeError("resonance needs a SeriesSpringWing (dimensional series system)")
+        raise TypeError(f"resonance: system must be a SeriesSpringWing (a dimensional series "
+                        f"system), got {type(system).__name__}")
     f_n = natural_frequency(system.stiffness, system.inertia)
 
     def gain(f):
@@ -123,6 +127,6 @@ def sampled_gains(system, frequencies, config=SolverConfig()):
 
 
 @eqx.filter_jit
-def solve_resonance(system, config=SolverConfig()):
-    """`resonance` under `equinox.filter_jit` (what the CLI calls)."""
-    return resonance(system, config)
+def resonance_jit(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
+    """`resonance` under `equinox.filter_jit`."""
+    return resonance(system, config, scan_points=scan_points, span=span)
