@@ -70,4 +70,4 @@ def run():
 
 
 # Command groups: each module registers its commands on `app` (one line per module).
-from . import analyses, plot, point, sweep  # noqa: E402, F401
+from . import analyses, dynamics, experiment, figures, plot, point, sweep  # noqa: E402, F401
