@@ -69,7 +69,14 @@ def optimal_stiffness(system, objective="efficiency", config=SolverConfig(), *,
       `NondimensionalSeries` / `NondimensionalParallel` (its `reduced_stiffness` is ignored:
       the optimum `K_hat` at its `(N, gamma)`; compare with Bennett's `sqrt(1 + 4/N^2)`, which
       assumes sinusoidal wing motion). `jax.vmap` over many systems.
-    - `objective`: `"efficiency"` or `"gain"` (series only).
+    - `objective`: `"efficiency"` or `"gain"` (series only). With `gamma = 0` the series
+      efficiency equals 1 at ONE `K_hat = K*` per `N`, not on a band: `eta = 1` needs the motor
+      power `T_motor ph'` never to go negative, i.e. the spring torque to vanish exactly at the
+      motor reversal, one equation in `K_hat`. Off `K*`, `1 - eta` grows as `|K_hat - K*|^3`
+      on both sides (a touch point), so the optimum is unique but flat: at `N = 3`,
+      `1 - eta < 1e-6` within about `+-0.006` of `K* = 1.082`, which lies next to the gain
+      maximiser (`1.083`), not on Bennett's curve (`1.202`); `springwing figures --only
+      efficiency_touch` computes `K*` by a root solve.
     - `config`: solver settings.
     - `bounds`: the search interval in reduced stiffness `K_hat = k / (I w^2)`.
     - `scan_points`: the bracketing scan (geometric in `K_hat`).
