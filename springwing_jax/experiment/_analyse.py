@@ -39,8 +39,8 @@ SINGLE_FREQUENCY_THRESHOLD = 0.05
 """A trial is `single_frequency` when at most this fraction of the variance of the motor and of
 the wing angle lies off the drive frequency. Lynch et al. (2021, supplementary "Data
 Processing") found wing motion consistent with a single-frequency sine except near the rig's
-limits (low amplitude with high frequency, and high amplitude); 5% of the power is a first
-harmonic holding 97.5% of the amplitude."""
+limits (low amplitude with high frequency, and high amplitude); the threshold asks the
+drive-frequency component to carry at least 95% of each signal's variance."""
 
 
 class Rig(eqx.Module):
