@@ -19,7 +19,9 @@ PERIODS = 40
 
 
 def _wing(amplitude=AMP0, **kw):
-    return sw.SeriesSpringWing(motor_amplitude=jnp.asarray(amplitude), **{**WING, **kw})
+    """Array fields throughout, so that every test (and the CLI) shares one compilation."""
+    fields = {k: jnp.asarray(v, dtype=float) for k, v in {**WING, **kw}.items()}
+    return sw.SeriesSpringWing(motor_amplitude=jnp.asarray(amplitude, dtype=float), **fields)
 
 
 @functools.cache
@@ -99,7 +101,7 @@ def test_step_response_against_a_brute_force_count():
     after = amps[-1]
     fraction = (amps - before) / (after - before)
 
-    r = dy.step_response_jit(_wing(), jnp.asarray(AMP1), periods=PERIODS)
+    r = dy.step_response_jit(_wing(), jnp.asarray(AMP1, dtype=float), periods=PERIODS)
     assert bool(r.converged) and bool(r.settled)
     np.testing.assert_allclose(np.asarray(r.amplitudes), amps, rtol=1e-8)
     for level, got in ((0.63, r.rise_periods_63), (0.9, r.rise_periods_90)):
@@ -184,3 +186,36 @@ def test_drive_schedules_are_consistent():
                 (jnp.asarray(1.0),))
             assert abs(float(tph) - float(w)) < 1e-12
             assert abs(float(ta) - float(da)) < 1e-12
+
+
+STEP_FLAGS = ["step", "--inertia", 11.5e-3, "--stiffness", 0.416, "--drag", 1.07e-3,
+              "--loss", 0.1, "--motor-amplitude", 30, "--frequency", 1]
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        ([], "exactly one of"),
+        (["--to-motor-amplitude", -5], "--to-motor-amplitude"),
+        (["--to-torque-amplitude", 0.1], "--to-torque-amplitude"),
+        (["--amplitude-ratio", 1.2, "--periods", 0], "--periods"),
+    ],
+)
+def test_cli_step_bad_input_exits_2(extra, fragment, capsys):
+    from helpers import assert_one_line_error, cli
+
+    assert_one_line_error(*cli(STEP_FLAGS + extra, capsys), fragment)
+
+
+def test_cli_step_json_matches_the_api(capsys):
+    import json
+
+    from helpers import cli
+
+    code, out, _ = cli(STEP_FLAGS + ["--to-motor-amplitude", 40, "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    r = dy.step_response_jit(_wing(), jnp.asarray(AMP1, dtype=float), periods=PERIODS)
+    assert data["rise_periods_63"] == float(r.rise_periods_63)
+    assert data["rise_periods_90"] == float(r.rise_periods_90)
+    np.testing.assert_allclose(data["amplitudes"], np.asarray(r.amplitudes), rtol=1e-9)

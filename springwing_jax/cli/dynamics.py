@@ -1,0 +1,106 @@
+"""`springwing step`: the wing's response to a step in the drive amplitude (transient with
+diffrax between two exact steady states)."""
+
+from typing import Annotated
+
+import typer
+
+from . import app
+from ._common import (
+    DragOpt,
+    F,
+    FrequencyOpt,
+    InertiaOpt,
+    JsonOpt,
+    LossOpt,
+    ModelOpt,
+    StiffnessOpt,
+    UserError,
+    WeisFoghOpt,
+    build_model,
+    emit,
+    system_values,
+    to_json,
+)
+
+
+@app.command()
+def step(
+    model: ModelOpt = "series",
+    inertia: InertiaOpt = None,
+    stiffness: StiffnessOpt = None,
+    drag: DragOpt = None,
+    loss: LossOpt = None,
+    motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude before the step (deg).")]
+    = None,
+    torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude before (N m).")] = None,
+    frequency: FrequencyOpt = None,
+    weis_fogh: WeisFoghOpt = None,
+    reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
+    to_motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude after (deg).")] = None,
+    to_torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude after (N m).")]
+    = None,
+    amplitude_ratio: Annotated[F, typer.Option(help="Drive amplitude after / before.")] = None,
+    periods: Annotated[int, typer.Option(help="Drive periods integrated after the step.")] = 40,
+    as_json: JsonOpt = False,
+):
+    """Step the drive amplitude at drive phase 0 and report how many wingbeats the wing
+    amplitude needs to follow (63% and 90% of the change), overshoot and transient energy."""
+    form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
+                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
+    targets = {"--to-motor-amplitude": to_motor_amplitude,
+               "--to-torque-amplitude": to_torque_amplitude, "--amplitude-ratio": amplitude_ratio}
+    given = [k for k, v in targets.items() if v is not None]
+    if len(given) != 1:
+        raise UserError("give exactly one of --to-motor-amplitude (series), "
+                        "--to-torque-amplitude (parallel), --amplitude-ratio")
+    if to_motor_amplitude is not None and (model != "series" or form != "dimensional"):
+        raise UserError("--to-motor-amplitude applies to a dimensional series system")
+    if to_torque_amplitude is not None and (model != "parallel" or form != "dimensional"):
+        raise UserError("--to-torque-amplitude applies to a dimensional parallel system")
+    value = targets[given[0]]
+    if not (value > 0 and value < float("inf")):
+        raise UserError(f"{given[0]} must be a positive number, got {value!r}")
+    if periods < 1 or periods > 10000:
+        raise UserError(f"--periods must be between 1 and 10000, got {periods!r}")
+    system = build_model(model, form, values)
+    import math
+
+    import jax.numpy as jnp
+    import numpy as np
+
+    from .. import dynamics
+    from ._common import enable_compilation_cache
+
+    enable_compilation_cache()
+    target = jnp.asarray(math.radians(value) if to_motor_amplitude is not None else value,
+                         dtype=float)
+    if amplitude_ratio is None:
+        r = dynamics.step_response_jit(system, target, periods=periods)
+    else:
+        r = dynamics.step_response_jit(system, amplitude_ratio=target, periods=periods)
+    out = {"model": model, "form": form, **values}
+    for name in ("amplitude_before", "amplitude_after", "drive_before", "drive_after",
+                 "rise_periods_63", "rise_periods_90", "overshoot", "transient_energy"):
+        out[name] = float(getattr(r, name))
+    out["settled"] = bool(r.settled)
+    out["converged"] = bool(r.converged)
+    amps = [float(a) for a in np.asarray(r.amplitudes)]
+    dimensional = form == "dimensional"
+    angle = "rad" if dimensional else "(th0 before)"
+    units = {"amplitude_before": angle, "amplitude_after": angle,
+             "transient_energy": "J" if dimensional else "(I w^2 th0^2)",
+             "rise_periods_63": "periods", "rise_periods_90": "periods"}
+    if as_json:
+        import json
+
+        text = to_json(out)
+        data = json.loads(text)
+        data["amplitudes"] = [a if math.isfinite(a) else None for a in amps]
+        typer.echo(json.dumps(data, indent=2))
+    else:
+        emit(out, False, f"springwing step: {form} {model} system", units)
+        typer.echo("  wing amplitude per period after the step: "
+                   + " ".join(f"{a:.6g}" for a in amps[:12]) + (" ..." if len(amps) > 12 else ""))
+    if not out["converged"]:
+        typer.echo("warning: a steady state or the transient failed; results are NaN", err=True)
