@@ -34,6 +34,16 @@ TRIALS = SWEEP + [d for d in ACCURACY if d not in SWEEP]
 DURATION, RATE = 20.0, 1000.0
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compile_cache_in_tmp(tmp_path_factory):
+    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
+    temporary folder."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
+    yield
+    mp.undo()
+
+
 def recorded_trial(amp_deg, frequency, rng):
     """A degraded recording `(time_ms, motor_counts, wing_counts)` of the series rig from rest."""
     w = 2 * np.pi * frequency

@@ -20,6 +20,16 @@ RIG = ["--inertia", "11.5e-3", "--stiffness", "0.416", "--drag", "1.07e-3", "--l
 NO_SIM = [*RIG, "--no-simulate"]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compile_cache_in_tmp(tmp_path_factory):
+    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
+    temporary folder."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
+    yield
+    mp.undo()
+
+
 def sine_trial(frequency=1.0, amplitude=30.0, gain=2.0, phase=-0.7, duration=8.0, rate=500.0):
     """`(t, motor, wing)` in s and degrees: a pure-sine motor and wing."""
     t = np.arange(int(duration * rate)) / rate
@@ -82,6 +92,32 @@ def test_off_drive_power_flags_a_multi_frequency_wing():
     # 0.4^2 / 2 of the variance off the drive over (1 + 0.4^2) / 2 in all.
     assert abs(mixed.wing_off_drive_power - 0.16 / 1.16) < 1e-3
     assert not mixed.single_frequency
+
+
+def test_timeseries_torques_and_works(tmp_path):
+    """The window's torques are the model's expressions of the kinematics, and over whole
+    periods the rectified and net motor works of a pure-sine pair have closed forms."""
+    f, gain, psi = 1.0, 2.0, -0.7
+    t, m, w = sine_trial(frequency=f, gain=gain, phase=psi, duration=12.0, rate=1000.0)
+    rig = ex.Rig(11.5e-3, 0.416, 1.07e-3, 0.1)
+    trial = ex.Trial(t, np.deg2rad(m), np.deg2rad(w))
+    s = ex.trial_timeseries(trial, rig)
+    om = 2 * np.pi * f
+    np.testing.assert_allclose(s["elastic"], 0.416 * (s["motor_angle"] - s["angle"]))
+    np.testing.assert_allclose(s["aero"], 1.07e-3 * np.abs(s["velocity"]) * s["velocity"])
+    np.testing.assert_allclose(s["motor"], s["elastic"] + s["structural"])
+    # Net motor work per period of T = k (ph - th) + (gamma k / w)(ph' - th') against ph' for
+    # ph = a sin(w t), th = G a sin(w t + psi): pi k a^2 (gamma (1 - G cos psi) - G sin psi).
+    a = np.deg2rad(30.0)
+    net = np.pi * 0.416 * a**2 * (0.1 * (1 - gain * np.cos(psi)) - gain * np.sin(psi))
+    res = ex.analyse_trial(trial, rig)
+    assert abs(res.work_motor_net / net - 1) < 1e-3
+    struct = np.pi * 0.1 * 0.416 * a**2 * (1 + gain**2 - 2 * gain * np.cos(psi))
+    assert abs(res.work_structural / struct - 1) < 1e-3
+    assert res.work_motor_positive >= res.work_motor_net
+    # W_aero = Gamma (G a w)^3 (8 / 3) / w per period for a sine.
+    aero = 1.07e-3 * (gain * a * om) ** 3 * 8 / 3 / om
+    assert abs(res.work_aero / aero - 1) < 1e-3
 
 
 @pytest.mark.parametrize("case", [

@@ -2,8 +2,8 @@
 
 This follows Lynch et al. (2021, "Data Analysis"): the motor and wing angles are resampled,
 filtered and differentiated (`_signal.py`), each is fitted with a sine on a steady window
-(`_sinefit.py`), and the torques are computed from the filtered kinematics and the rig's known
-parameters:
+(`_sinefit.py`), and the torques (docs/model.md §2.4) are computed from the filtered kinematics
+and the rig's known parameters:
 
 - aerodynamic `Gamma |th'| th'`, inertial `I th''`, elastic `k (ph - th)`,
 - structural `(gamma k / w)(ph' - th')`, with `w = 2 pi f` at the fitted motor frequency,
@@ -15,7 +15,8 @@ The works are integrals over the whole drive periods of the window, per period:
 is the motor POWER (torque times the motor's velocity) that is rectified: negative actuator work
 is not recovered. The paper writes these integrals against `d theta`; rectified power is the form
 for which `eta = 1` on the undamped series resonance, and the form the engine computes, so a
-measured and a simulated efficiency mean the same thing. Dynamic efficiency is
+measured and a simulated efficiency mean the same thing (docs/model.md §4.2-§4.3). Dynamic
+efficiency is
 `eta = W_aero / W_motor+`, and `energy_residual = (W_net - W_aero - W_struct) / W_net` (zero when
 the rig obeys the series equation of motion with the given parameters: unmodelled losses such as
 bearing friction show up in it).

@@ -12,8 +12,9 @@ here two ways, both reported:
 - the paper's estimator (Lynch et al. 2021, "Data Analysis"): a 5th-order polynomial through the
   12 points nearest the sampled peak (`polyfit_resonance`).
 
-The simulated resonance is the engine's exact one (`resonance`) for the simulated Dataset's
-system at that amplitude. Relative errors are `(simulated - measured) / measured`.
+The simulated resonance is the engine's exact one (`resonance`, docs/model.md §4.4) for the
+simulated Dataset's system at that amplitude. Relative errors are
+`(simulated - measured) / measured`.
 """
 
 import math

@@ -2,7 +2,8 @@
 
 A measured trial and a simulated operating point are the same kind of record: the observables of
 `PointResult` (names, units and descriptions from its field metadata, as `springwing sweep`
-writes them), less the diagnostics of the steady-state solve that a measurement does not have.
+writes them), less the diagnostics of the steady-state solve that a measurement does not have
+(docs/model.md §4).
 """
 
 from .._observable import observables
