@@ -9,9 +9,9 @@ is the unique attractor. The solver therefore shoots over HALF a period:
   Integrating from one reversal to the next (`tau0 -> tau0 + pi`) keeps the only non-smooth points
   of the drag `|p'| p'` on step boundaries, so the Runge-Kutta method keeps its full order.
 - Residual `(p(tau0 + pi) + p0, p'(tau0 + pi))`, solved by a quasi-Newton (Broyden) method
-  started from the harmonic-balance (describing function) estimate: the exact Jacobian by
-  forward mode through the scan at the start, rank-one updates after, so that later iterations
-  cost one integration each. It converges superlinearly in about 6 iterations (4-10).
+  started from the harmonic-balance (describing function) estimate: a forward-difference
+  Jacobian at the start, rank-one updates after, so that later iterations cost one
+  integration each. It converges superlinearly in about 6 iterations (4-10).
   (`optimistix` has Newton and Broyden solvers. A hand-written loop is kept because it traces
   the integration once per iteration: with `optimistix.Newton` the earlier Newton engine
   compiled 3x slower; not re-measured for Broyden.)
@@ -166,9 +166,29 @@ class _BroydenState(eqx.Module):
     done: jnp.ndarray
 
 
+_DIFFERENCE_STEP = float(np.sqrt(np.finfo(np.float64).eps))
+
+
+def _start_jacobian(fn, x0):
+    """Broyden's start Jacobian by forward differences, and the residual there: `(J, fn(x0))`.
+
+    Three extra residual evaluations. Forward mode through the scan (the exact Jacobian) cost
+    about ten, because XLA computes each carried tangent in its own fusion, every one repeating
+    the primal stage chain; the solve is 1.3x faster with differences, with the same iteration
+    counts and roots equal to 1e-14 (`benchmarks/README.md`, W2R). Only the start of the
+    iteration depends on it: derivatives use the exact Jacobian at the root (`_shoot_jvp`).
+    """
+    r0 = fn(x0)
+    columns = []
+    for k in range(x0.shape[0]):
+        x1 = x0.at[k].add(_DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0[k]), 1.0))
+        columns.append((fn(x1) - r0) / (x1[k] - x0[k]))
+    return jnp.stack(columns, axis=-1), r0
+
+
 def _broyden(fn, x0, config):
-    """Quasi-Newton root of `fn`: the exact Jacobian (forward mode, value and Jacobian in one
-    pass) at the start, then Broyden's rank-one updates of its inverse.
+    """Quasi-Newton root of `fn`: a forward-difference Jacobian at the start
+    (`_start_jacobian`), then Broyden's rank-one updates of its inverse.
 
     Every iteration after the first costs one residual evaluation, where Newton's costs a
     residual and a Jacobian (8x as much for three unknowns). From the harmonic-balance start
@@ -181,11 +201,7 @@ def _broyden(fn, x0, config):
     `_shoot_jvp` computes; Broyden's approximation is not it.)
     """
 
-    def with_aux(z):
-        r = fn(z)
-        return r, r
-
-    jac0, r0 = jax.jacfwd(with_aux, has_aux=True)(x0)
+    jac0, r0 = _start_jacobian(fn, x0)
     init = _BroydenState(x=x0, residual=r0, iteration=jnp.array(0),
                          inverse=jnp.linalg.inv(jac0), done=jnp.array(False))
 
