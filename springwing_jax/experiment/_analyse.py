@@ -208,19 +208,17 @@ def _steady_window(trial, options):
                           f"holds {periods(f)} whole periods at {f:.3g} Hz and the fit needs "
                           f"{options.min_periods}; {rule}")
 
-    motor = None
-    f = f0
-    for _ in range(2):  # refit on the whole periods of the refined frequency
+    def whole_periods(f):
         n_per = periods(f)
         if n_per < options.min_periods:
             raise too_short(f)
-        span = (t >= a - 1e-12) & (t <= a + n_per / f + 1e-12)
-        motor = fit_sine(t[span], kin.ph[span], f)
-        f = motor.frequency
-    n_per = periods(f)
-    if n_per < options.min_periods:
-        raise too_short(f)
-    span = (t >= a - 1e-12) & (t <= a + n_per / f + 1e-12)
+        return n_per, (t >= a - 1e-12) & (t <= a + n_per / f + 1e-12)
+
+    # A first fit on the whole periods of the periodogram's frequency refines the frequency;
+    # the final fit is on the whole periods of the refined one.
+    _, span = whole_periods(f0)
+    f = fit_sine(t[span], kin.ph[span], f0).frequency
+    n_per, span = whole_periods(f)
     motor = fit_sine(t[span], kin.ph[span], f)
     wing = fit_sine(t[span], kin.th[span], motor.frequency)
     return _Window(float(a), n_per, motor, wing, kin)

@@ -11,7 +11,7 @@ zero-padded periodogram and a linear least-squares fit at that frequency, and is
 
 import equinox as eqx
 import numpy as np
-from scipy import optimize
+from scipy import fft, optimize
 
 
 class SineFit(eqx.Module):
@@ -38,9 +38,9 @@ def wrap(angle):
 def dominant_frequency(t, y):
     """Frequency (Hz) of the highest peak of the zero-padded periodogram of `y` (mean removed)."""
     dt = t[1] - t[0]
-    n = 16 * len(y)
-    spectrum = np.abs(np.fft.rfft(y - np.mean(y), n))
-    freqs = np.fft.rfftfreq(n, dt)
+    n = fft.next_fast_len(16 * len(y), real=True)
+    spectrum = np.abs(fft.rfft(y - np.mean(y), n))
+    freqs = fft.rfftfreq(n, dt)
     k = int(np.argmax(spectrum[1:])) + 1
     return float(freqs[k])
 

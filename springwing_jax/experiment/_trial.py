@@ -7,6 +7,7 @@ whitespace- or comma-separated table without a header whose first three columns 
 angle and wing angle in that order. Lines starting with `#` are comments.
 """
 
+import io
 import math
 from pathlib import Path
 
@@ -153,6 +154,26 @@ def read_trial(path, fmt=TrialFormat(), *, motor_amplitude=math.nan, frequency=m
         lines = lines[1:]
         if not lines:
             raise TrialError(f"{name}: no data lines after the header")
+    try:  # fast path; on any problem the line-by-line pass below names it
+        data = np.loadtxt(io.StringIO("\n".join(line for _, line in lines)),
+                          delimiter="," if comma else None, usecols=index, ndmin=2)
+        if data.shape != (len(lines), 3) or not np.all(np.isfinite(data)):
+            raise ValueError
+    except ValueError:
+        data = _parse_lines(name, lines, comma, width, index, labels)
+    time = data[:, 0] * TIME_UNITS[fmt.time_unit]
+    step = np.diff(time)
+    if np.any(step <= 0):
+        i = int(np.flatnonzero(step <= 0)[0])
+        what = "duplicated time" if step[i] == 0 else "time goes backwards"
+        raise TrialError(f"{name}: line {lines[i + 1][0]}: {what} ({data[i + 1, 0]:g} after "
+                         f"{data[i, 0]:g} {fmt.time_unit}); time must increase")
+    return Trial(time, fmt.radians(data[:, 1]), fmt.radians(data[:, 2]), source=name,
+                 motor_amplitude=float(motor_amplitude), frequency=float(frequency))
+
+
+def _parse_lines(name, lines, comma, width, index, labels):
+    """Parse data lines one by one, raising `TrialError` at the first bad value."""
     data = np.empty((len(lines), 3))
     for row, (number, line) in enumerate(lines):
         tokens = _split(line, comma)
@@ -168,12 +189,4 @@ def read_trial(path, fmt=TrialFormat(), *, motor_amplitude=math.nan, frequency=m
                 raise TrialError(f"{name}: line {number}, column {label!r}: {tokens[col]} "
                                  "(NaN/inf) value")
             data[row, j] = value
-    time = data[:, 0] * TIME_UNITS[fmt.time_unit]
-    step = np.diff(time)
-    if np.any(step <= 0):
-        i = int(np.flatnonzero(step <= 0)[0])
-        what = "duplicated time" if step[i] == 0 else "time goes backwards"
-        raise TrialError(f"{name}: line {lines[i + 1][0]}: {what} ({data[i + 1, 0]:g} after "
-                         f"{data[i, 0]:g} {fmt.time_unit}); time must increase")
-    return Trial(time, fmt.radians(data[:, 1]), fmt.radians(data[:, 2]), source=name,
-                 motor_amplitude=float(motor_amplitude), frequency=float(frequency))
+    return data
