@@ -237,7 +237,7 @@ def test_arange_includes_stop_on_grid():
     # Off the grid, the stop is not reached: 1, 1.3, 1.6, 1.9.
     np.testing.assert_allclose(spec.axes["frequency"], [1.0, 1.3, 1.6, 1.9], rtol=1e-15)
     # The packaged quickstart: 12 motor amplitudes to 65 deg x 36 frequencies to 4 Hz.
-    quick = load_sweep(REPO / "sweeps" / "quickstart.toml")
+    quick = load_sweep(REPO / "springwing_jax" / "data" / "quickstart.toml")
     assert quick.shape == (12, 36)
     assert quick.axes["motor_amplitude"][-1] == 65
     np.testing.assert_allclose(quick.axes["frequency"][[0, -1]], [0.5, 4.0], rtol=1e-14)

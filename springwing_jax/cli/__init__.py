@@ -6,28 +6,13 @@ Every bad argument ends in one line `springwing: error: ...` on stderr and exit 
 import os
 import sys
 
-import typer
-
 try:  # typer >= 0.25 vendors click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
 except ImportError:  # pragma: no cover
     from click.exceptions import ClickException, NoArgsIsHelpError
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-    help="Fast, exact, differentiable spring-wing flapping-flight physics.",
-)
-
-
-@app.callback()
-def _root():
-    """Fast, exact, differentiable spring-wing flapping-flight physics."""
-
-
-from ._common import UserError  # noqa: E402
+from ._app import app
+from ._common import UserError
 
 
 def main(argv=None):

@@ -5,7 +5,7 @@ from typing import Annotated
 
 import typer
 
-from . import app
+from ._app import app
 from ._common import (
     DragOpt,
     F,

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from . import app
+from ._app import app
 from ._common import UserError, enable_compilation_cache
 
 QUICKSTART = Path(__file__).resolve().parent.parent / "data" / "quickstart.toml"
@@ -72,10 +72,11 @@ def sweep(
     enable_compilation_cache()
     typer.echo(f"springwing sweep: {spec.size} points {dict(zip(spec.axes, spec.shape))} "
                f"-> {out}", err=True)
+    timings = {"start": time.perf_counter() - t0}
     try:
         ds = run_sweep(spec, out, resume=resume, overwrite=overwrite, progress=progress,
                        scheduler=scheduler, workers=workers,
-                       log=lambda line: typer.echo(line, err=True))
+                       log=lambda line: typer.echo(line, err=True), timings=timings)
     except (StoreError, SchedulerError) as err:
         raise UserError(str(err)) from None
     except StoreFault as err:
@@ -86,5 +87,9 @@ def sweep(
     with ds:
         n_ok = int(ds.converged.sum())
     wall = time.perf_counter() - t0
-    typer.echo(f"wrote {out}: {n_ok}/{spec.size} points converged; wall time {wall:.1f} s",
-               err=True)
+    first = timings.get("first_chunk")
+    detail = "" if first is None else (
+        f" (first chunk stored after {first + timings['start']:.2f} s, all after "
+        f"{timings['chunks'] + timings['start']:.2f} s)")
+    typer.echo(f"wrote {out}: {n_ok}/{spec.size} points converged; wall time {wall:.1f} s"
+               f"{detail}", err=True)

@@ -5,17 +5,17 @@
 """
 
 import jax.numpy as jnp
-from jaxtyping import ArrayLike, Float
+from jaxtyping import ArrayLike, Real
 
 from .._canonical import CanonicalOscillator
 from ._base import AbstractSpringWing, parameter
 
 
 class _AbstractNondimensional(AbstractSpringWing):
-    weis_fogh: Float[ArrayLike, "*batch"] = parameter("1", "Weis-Fogh number N")
-    reduced_stiffness: Float[ArrayLike, "*batch"] = parameter(
+    weis_fogh: Real[ArrayLike, "*batch"] = parameter("1", "Weis-Fogh number N")
+    reduced_stiffness: Real[ArrayLike, "*batch"] = parameter(
         "1", "reduced stiffness K_hat = k / (I w^2)")
-    loss: Float[ArrayLike, "*batch"] = parameter(
+    loss: Real[ArrayLike, "*batch"] = parameter(
         "1", "structural loss factor gamma", nonnegative=True)
 
     dimensional = False

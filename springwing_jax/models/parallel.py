@@ -1,7 +1,7 @@
 """The parallel spring-wing system (docs/model.md eq. (M1))."""
 
 import jax.numpy as jnp
-from jaxtyping import ArrayLike, Float
+from jaxtyping import ArrayLike, Real
 
 from .._canonical import CanonicalOscillator
 from ._base import AbstractSpringWing, parameter
@@ -18,14 +18,14 @@ class ParallelSpringWing(AbstractSpringWing):
     The canonical angle scale is `s = T0 / (I w^2)`, the angle a free inertia reaches.
     """
 
-    inertia: Float[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
-    stiffness: Float[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
-    drag: Float[ArrayLike, "*batch"] = parameter(
+    inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
+    stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
+    drag: Real[ArrayLike, "*batch"] = parameter(
         "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
-    loss: Float[ArrayLike, "*batch"] = parameter(
+    loss: Real[ArrayLike, "*batch"] = parameter(
         "1", "structural loss factor gamma", nonnegative=True)
-    torque_amplitude: Float[ArrayLike, "*batch"] = parameter("N m", "applied torque amplitude T0")
-    frequency: Float[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
+    torque_amplitude: Real[ArrayLike, "*batch"] = parameter("N m", "applied torque amplitude T0")
+    frequency: Real[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = False
     dimensional = True

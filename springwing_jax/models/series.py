@@ -1,7 +1,7 @@
 """The series spring-wing system (docs/model.md eq. (M2))."""
 
 import jax.numpy as jnp
-from jaxtyping import ArrayLike, Float
+from jaxtyping import ArrayLike, Real
 
 from .._canonical import CanonicalOscillator
 from ._base import AbstractSpringWing, parameter
@@ -22,14 +22,14 @@ class SeriesSpringWing(AbstractSpringWing):
     - `frequency`: drive frequency `f` (Hz), `w = 2 pi f`.
     """
 
-    inertia: Float[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
-    stiffness: Float[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
-    drag: Float[ArrayLike, "*batch"] = parameter(
+    inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
+    stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
+    drag: Real[ArrayLike, "*batch"] = parameter(
         "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
-    loss: Float[ArrayLike, "*batch"] = parameter(
+    loss: Real[ArrayLike, "*batch"] = parameter(
         "1", "structural loss factor gamma", nonnegative=True)
-    motor_amplitude: Float[ArrayLike, "*batch"] = parameter("rad", "motor angle amplitude ph0")
-    frequency: Float[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
+    motor_amplitude: Real[ArrayLike, "*batch"] = parameter("rad", "motor angle amplitude ph0")
+    frequency: Real[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = True
     dimensional = True
