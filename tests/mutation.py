@@ -1,0 +1,198 @@
+"""Mutation check: would the test suite notice a plausible bug?  `python -m tests.mutation`
+
+Each mutant is one exact-text replacement in a temporary copy of `springwing_jax/` (it must match
+exactly once in its file, or the check stops with an error naming it: a patch that no longer
+applies is a broken check, not a pass). For each mutant the fast part of the suite (`FAST`) runs
+against the copy (put first on `PYTHONPATH`), stopping at the first failure; the mutant is
+KILLED when a test fails, SURVIVED when all pass. A persistent JAX compilation cache shared by
+the runs makes mutants that leave the compiled solver unchanged cheap.
+
+Options: `--only NAME[,NAME]` to run some mutants, `--list` to list them, `--keep` to keep the
+copies. The last line printed is `killed K of M mutants` (with the survivors named). Slow (one
+pytest run per mutant, each compiling the solver); not part of `.ci/run`.
+"""
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "springwing_jax"
+
+# The fast subset: reference comparisons (one jit(vmap) per model kind), closed forms, the CLI
+# analyses against scipy, and the forward/reverse derivatives of the dimensional series model.
+FAST = [
+    "tests/test_closed_forms.py",
+    "tests/test_reference.py",
+    "tests/test_cli_analyses.py",
+    "tests/test_gradients_reference.py::test_jvp_against_reference_differences",
+]
+
+# (name, file relative to springwing_jax/, exact old text, new text)
+MUTANTS = [
+    ("structural damping gamma instead of gamma K (series)", "_canonical.py",
+     "structural = self.loss * self.stiffness * (mdot - v)",
+     "structural = self.loss * (mdot - v)"),
+    ("dropped factor 2 in the first harmonic", "_flow.py",
+     "return 2 / jnp.pi * y_end[FOURIER_SIN], 2 / jnp.pi * y_end[FOURIER_COS]",
+     "return 1 / jnp.pi * y_end[FOURIER_SIN], 1 / jnp.pi * y_end[FOURIER_COS]"),
+    ("flipped sign of the phase", "_observables.py",
+     "phase=jnp.arctan2(beta, alpha),",
+     "phase=jnp.arctan2(-beta, alpha),"),
+    ("work rectified instead of power (W+ = net work)", "_observables.py",
+     "work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes),",
+     "work_motor_positive=2 * y1[WORK_MOTOR],"),
+    ("wing velocity instead of motor velocity in the series motor power", "_canonical.py",
+     "return motor, self.motor(sc)[1]",
+     "return motor, v"),
+    ("off-by-one in the step count", "_integrate.py",
+     "offsets = h * np.arange(steps)",
+     "offsets = h * np.arange(steps - 1)"),
+    ("missing added-mass term (m_A c^2 / 16)", "physics.py",
+     "return mass * chord**2 / 16 + mass * span**2 / 3",
+     "return mass * span**2 / 3"),
+    ("transposed Jacobian in the implicit-function derivative", "_steady.py",
+     "dx = -jnp.linalg.solve(jac, dr)",
+     "dx = -jnp.linalg.solve(jac.T, dr)"),
+    ("Q from the half-power width instead of the half-maximum", "_maximise.py",
+     "below = (vals < v / 2) & (idx < i_peak)\n        half = jnp.where(end_peak, v / 2, c.half)",
+     "below = (vals < v / 2**0.5) & (idx < i_peak)\n"
+     "        half = jnp.where(end_peak, v / 2**0.5, c.half)"),
+    ("CLI motor amplitude not converted from degrees", "_parameters.py",
+     'args["motor_amplitude"] = jnp.deg2rad(args["motor_amplitude"])',
+     'args["motor_amplitude"] = jnp.asarray(args["motor_amplitude"])'),
+    ("aero drag without |v| (linear drag)", "_canonical.py",
+     "aero = self.drag * jnp.abs(v) * v",
+     "aero = self.drag * v"),
+    ("Weis-Fogh number from the drive, not the emergent amplitude", "_point.py",
+     "weis_fogh=1 / (osc.drag * obs.amplitude),",
+     "weis_fogh=1 / osc.drag,"),
+    ("Bennett's K_hat with 2/N^2", "closed_forms.py",
+     "return jnp.sqrt(1 + 4 / weis_fogh**2)",
+     "return jnp.sqrt(1 + 2 / weis_fogh**2)"),
+    ("parallel resonant efficiency with 3 pi / 4", "closed_forms.py",
+     "return 1 / (1 + 3 * jnp.pi / 8 * loss * weis_fogh)",
+     "return 1 / (1 + 3 * jnp.pi / 4 * loss * weis_fogh)"),
+    ("structural power without the loss factor", "_canonical.py",
+     "return self.loss * self.stiffness * rate**2",
+     "return self.stiffness * rate**2"),
+]
+
+
+class PatchError(RuntimeError):
+    pass
+
+
+def apply(copy_root, file, old, new):
+    path = copy_root / "springwing_jax" / file
+    if not path.exists():
+        raise PatchError(f"{file}: no such file in the package")
+    text = path.read_text()
+    count = text.count(old)
+    if count != 1:
+        raise PatchError(f"{file}: the patch text occurs {count} times (must be exactly once): "
+                         f"{old!r}")
+    path.write_text(text.replace(old, new))
+
+
+def check_patches(mutants):
+    """Fail loudly, before any test runs, if a mutant no longer applies to the package."""
+    for name, file, old, _ in mutants:
+        path = PACKAGE / file
+        if not path.exists():
+            raise PatchError(f"mutant {name!r}: {file} does not exist")
+        count = path.read_text().count(old)
+        if count != 1:
+            raise PatchError(f"mutant {name!r}: patch text occurs {count} times in {file} "
+                             f"(must be exactly once): {old!r}")
+
+
+def run_mutant(mutant, cache_dir, keep=False):
+    tmp = Path(tempfile.mkdtemp(prefix="springwing-mutant-"))
+    try:
+        shutil.copytree(PACKAGE, tmp / "springwing_jax",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        if mutant is not None:  # None: the unmutated baseline
+            apply(tmp, *mutant[1:])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(tmp), str(ROOT)]
+                                            + [p for p in [env.get("PYTHONPATH")] if p])
+        env["JAX_COMPILATION_CACHE_DIR"] = str(cache_dir)
+        env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+        env["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+        # A throwaway cache for the CLI's exported functions and Typer's state.
+        env["XDG_CACHE_HOME"] = str(tmp / "xdg-cache")
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:xdist", "-p",
+               "no:cacheprovider", "-o", "addopts=", *FAST]
+        t0 = time.time()
+        proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+        seconds = time.time() - t0
+        # Make sure the copy, not the checkout, was the package under test.
+        probe = subprocess.run([sys.executable, "-c",
+                                "import springwing_jax, sys; print(springwing_jax.__file__)"],
+                               cwd=ROOT, env=env, capture_output=True, text=True)
+        if not probe.stdout.strip().startswith(str(tmp)):
+            raise RuntimeError(f"the mutant copy was not imported: {probe.stdout} {probe.stderr}")
+        failed = [line for line in proc.stdout.splitlines() if line.startswith("FAILED")
+                  or line.startswith("ERROR")]
+        if proc.returncode not in (0, 1):
+            # 2: interrupted (collection error counts as a kill only if a test module failed
+            # to import because of the mutant); anything else is a broken run.
+            killed = proc.returncode == 2 and "error" in proc.stdout.lower()
+        else:
+            killed = proc.returncode == 1
+        return killed, seconds, (failed[0] if failed else proc.stdout.strip().splitlines()[-1]
+                                 if proc.stdout.strip() else proc.stderr[-300:])
+    finally:
+        if keep:
+            print(f"  kept {tmp}")
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Mutation check of the test suite.")
+    parser.add_argument("--only", help="comma-separated substrings of mutant names")
+    parser.add_argument("--list", action="store_true")
+    parser.add_argument("--keep", action="store_true")
+    args = parser.parse_args(argv)
+    mutants = MUTANTS
+    if args.only:
+        keys = [k.strip() for k in args.only.split(",")]
+        mutants = [m for m in MUTANTS if any(k in m[0] for k in keys)]
+    if args.list:
+        for m in mutants:
+            print(f"{m[0]}  ({m[1]})")
+        return 0
+    check_patches(mutants)
+    # Unmutated baseline first: the subset must pass on the real package.
+    cache_dir = Path(tempfile.mkdtemp(prefix="springwing-mutation-jax-cache-"))
+    survivors, killed = [], 0
+    try:
+        killed_base, seconds, detail = run_mutant(None, cache_dir)
+        if killed_base:
+            print(f"baseline: the fast subset FAILS on the unmutated package ({detail})")
+            return 2
+        print(f"baseline: fast subset passes ({seconds:.0f} s)", flush=True)
+        for m in mutants:
+            is_killed, seconds, detail = run_mutant(m, cache_dir, keep=args.keep)
+            status = "killed" if is_killed else "SURVIVED"
+            print(f"{status:8s} {m[0]}  [{seconds:.0f} s]  {detail}", flush=True)
+            if is_killed:
+                killed += 1
+            else:
+                survivors.append(m[0])
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    tail = f"; survived: {', '.join(survivors)}" if survivors else ""
+    print(f"killed {killed} of {len(mutants)} mutants{tail}")
+    return 0 if not survivors else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
