@@ -1,6 +1,6 @@
 """The two baselines the engine is compared with, written the way a user would write them.
 
-Both integrate the dimensional series equation of spec section 1 from rest (non-dimensional
+Both integrate the dimensional series equation of docs/model.md §2 from rest (non-dimensional
 points with `I = 1, w = 1`, see `_reference.nondimensional_params`), let it settle, and measure
 the last period with the first-harmonic Fourier integrals and the works accumulated as extra ODE
 states, the rectified motor power `max(P, 0)` included (the adaptive step control is left to cope

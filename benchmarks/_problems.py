@@ -10,7 +10,7 @@ import springwing_jax as sw
 
 CONFIG = sw.SolverConfig(steps=16)
 
-# W1: the paper's experimental grid (spec section 5).
+# W1: the paper's experimental grid (docs/model.md §1.5).
 PAPER_INERTIA = (7.0e-3, 11.5e-3, 23.0e-3)
 PAPER_STIFFNESS = (0.163, 0.416, 0.632)
 PAPER_DRAG = 1.07e-3
@@ -48,7 +48,7 @@ def efficiency_map(shape=MAP_SHAPE):
 
 def map_hard_points(shape=MAP_SHAPE):
     """Flat indices of lightly damped map points: gamma = 0, large N, K_hat near (and off)
-    the undamped series resonance `sqrt(1 + 4 / N^2)` (spec section 4)."""
+    the undamped series resonance `sqrt(1 + 4 / N^2)` (docs/model.md §6.1)."""
     ns, ks, gs = map_axes(shape)
     out = []
 

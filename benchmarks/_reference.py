@@ -1,6 +1,6 @@
 """Tight, independent reference for a series operating point (scipy only, no package code).
 
-The DIMENSIONAL series equation of spec section 1,
+The DIMENSIONAL series equation of docs/model.md §2,
 
     I th'' + Gamma |th'| th' = k (ph - th) + (gamma k / w)(ph' - th'),   ph = ph0 sin(w t),
 

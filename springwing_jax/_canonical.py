@@ -2,7 +2,7 @@
 
 Every model of the package, dimensional or not, is integrated in drive-phase time `tau = w t`
 with the wing angle scaled by a reference angle `s` (`p = th / s`). Dividing the dimensional
-equations of spec section 1 by `I w^2 s` gives, for both models (spec section 2),
+equations of docs/model.md §2 by `I w^2 s` gives, for both models (docs/model.md §3),
 
     p'' + K p + gamma K p' + c |p'| p' = forcing(tau),
 

@@ -4,8 +4,8 @@ Why not `diffrax.diffeqsolve` on the hot path: the shooting solve differentiates
 flow in forward mode (its Jacobian) and the gradients of observables need reverse mode through
 the same flow. `diffeqsolve`'s checkpointed while-loop supports only reverse mode, its
 `ForwardMode` only forward mode, while a fixed-length `scan` supports both; for a system this
-small it also avoids `diffeqsolve`'s per-step overhead (DESIGN.md measured about 2x for the loop
-alone; we have not benchmarked the two on the shooting problem itself). Diffrax's adaptive
+small it also avoids `diffeqsolve`'s per-step overhead (the two are compared on the shooting
+problem by `benchmarks/w5_hot_path.py`; results in benchmarks/README.md). Diffrax's adaptive
 solvers remain the tool for the naive baseline in `benchmarks/`, and its Dopri8 tableau is the
 method used here.
 

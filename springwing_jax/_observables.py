@@ -30,7 +30,7 @@ class PeriodObservables(eqx.Module):
 
     @property
     def efficiency(self):
-        """Dynamic efficiency `eta = W_aero / W_motor+` (spec section 3)."""
+        """Dynamic efficiency `eta = W_aero / W_motor+` (docs/model.md §4)."""
         return self.work_aero / self.work_motor_positive
 
     @property
@@ -70,7 +70,7 @@ def period_timeseries(ss, steps):
 
     **Returns:** a dict of arrays of length `2 * steps + 1` (canonical units): `tau`, `angle`,
     `velocity`, `acceleration`, and torques `aero`, `inertial`, `elastic`, `structural`, `motor`
-    (spec section 3), plus `motor_power`.
+    (docs/model.md §4), plus `motor_power`.
     """
     osc = ss.oscillator
     _, nodes = half_period(osc, ss.phase_start, ss.angle_start, steps, save_nodes=True)

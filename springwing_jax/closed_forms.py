@@ -1,4 +1,4 @@
-"""Closed forms of spec section 4 (paper: Bennett's resonance, parallel efficiency, Weis-Fogh
+"""Closed forms (docs/model.md §6; paper: Bennett's resonance, parallel efficiency, Weis-Fogh
 diagram, quality-factor fit). Pure `jax.numpy`; they vectorise and differentiate.
 
 These assume sinusoidal wing motion; the engine's exact steady states differ from them where the

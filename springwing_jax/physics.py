@@ -1,4 +1,4 @@
-"""Physical helpers of the paper's section on the experimental system (spec section 4).
+"""Physical helpers of the paper's section on the experimental system (docs/model.md §1).
 
 All functions are pure `jax.numpy` expressions, so they vectorise and differentiate.
 """
@@ -12,7 +12,7 @@ WATER_DENSITY = 997.0
 def drag_coefficient(alpha):
     """Dickinson's drag coefficient, `C_D(alpha) = 1.92 - 1.55 cos(2.04 alpha - 9.82)`.
 
-    Implemented literally as spec section 4 writes it, with `alpha` in **radians** and
+    Implemented literally as written (docs/model.md §1.2), with `alpha` in **radians** and
     `alpha = 0` for the paper's vertical wing, which gives `C_D(0) = 3.35` (the paper uses 3.4).
 
     **Arguments:**
@@ -83,6 +83,6 @@ def natural_frequency(stiffness, inertia):
 
 
 def normalised_torque(torque_amplitude, inertia, wing_amplitude, frequency):
-    """Parallel forcing in non-dimensional form, `T_hat = T0 / (I th0 w^2)` (spec section 2)."""
+    """Parallel forcing in non-dimensional form, `T_hat = T0 / (I th0 w^2)` (docs/model.md §3)."""
     omega = 2 * jnp.pi * frequency
     return torque_amplitude / (inertia * wing_amplitude * omega**2)

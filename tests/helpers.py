@@ -22,7 +22,7 @@ def tree_allclose(x, y, *, rtol=1e-10, atol=1e-12):
 def scipy_reference(series, inertia, stiffness, drag, loss, drive, frequency, *,
                     settle_tol=1e-11, max_periods=20000, samples=20000):
     """Independent reference: `solve_ivp(DOP853, rtol=1e-10, atol=1e-12)` of the DIMENSIONAL
-    equations of spec section 1, integrated period by period from rest until the state at the
+    equations of docs/model.md §2, integrated period by period from rest until the state at the
     period boundary repeats to `settle_tol` (relative), then measured on the last period with
     dense output. Written from the spec, sharing no code with the package.
 
@@ -152,7 +152,7 @@ def dimensional_equivalent(series, weis_fogh, reduced_stiffness, loss, forcing_a
     """Dimensional parameters whose steady state is the non-dimensional point `(N, K_hat, gamma)`
     at wing amplitude `wing_amplitude`, given that point's forcing amplitude `A`.
 
-    Spec section 2: `Gamma = I / (N th0)`, `k = K_hat I w^2`; the drive is the motor amplitude
+    docs/model.md §3: `Gamma = I / (N th0)`, `k = K_hat I w^2`; the drive is the motor amplitude
     `A th0` (series) or the torque `A I th0 w^2` (parallel). Arguments broadcast.
 
     **Returns:** a dict of the dimensional model's fields, as float64 numpy arrays.

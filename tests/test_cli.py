@@ -99,7 +99,7 @@ def test_point_json_equals_solve_point(capsys, case):
         np.testing.assert_allclose(got[name], float(getattr(result, name)), rtol=1e-12, atol=0,
                                    err_msg=name)
 
-    # The observables' definitions (spec section 3), from the printed numbers themselves.
+    # The observables' definitions (docs/model.md §4), from the printed numbers themselves.
     th0 = got["wing_amplitude"]
     np.testing.assert_allclose(got["efficiency"], got["work_aero"] / got["work_motor_positive"],
                                rtol=1e-12)

@@ -1,4 +1,4 @@
-"""Physics helpers and closed forms (spec section 4), and the engine against the closed forms.
+"""Physics helpers and closed forms (docs/model.md §1, §6), and the engine against the closed forms.
 
 The helpers are checked against the spec's numbers and against each other (round trips,
 integrals of the Weis-Fogh torques); the engine's exact steady states against the sinusoidal
@@ -19,7 +19,7 @@ phys = sw.physics
 
 
 def test_added_mass_inertia_paper_value():
-    """Spec section 4: water, R = 0.10 m, c = 0.036 m give the paper's I_A = 3.465e-4 kg m^2."""
+    """docs/model.md §1.3: water, R = 0.10 m, c = 0.036 m give the paper's I_A = 3.465e-4 kg m^2."""
     value = float(phys.added_mass_inertia(0.10, 0.036))
     assert abs(value - 3.465e-4) < 0.0005e-4  # to 4 significant digits
     # And the formula itself, written out: m_A = rho pi/4 R c^2, I_A = m_A (c^2/16 + R^2/3).

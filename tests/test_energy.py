@@ -1,7 +1,7 @@
 """Conservation of energy on the steady period, and the linear (drag-free) limit.
 
 Over one steady period the spring and the inertia store no net energy, so the motor's net work
-equals the aerodynamic plus the structural work (spec section 3). The engine integrates the three
+equals the aerodynamic plus the structural work (docs/model.md §4). The engine integrates the three
 works as separate quadratures of separate integrands, so their balance is a genuine check of the
 periodic orbit and of the quadratures, not an identity of the code.
 """

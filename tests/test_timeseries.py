@@ -1,4 +1,4 @@
-"""`point_timeseries`: the steady period as torque time series (spec section 3).
+"""`point_timeseries`: the steady period as torque time series (docs/model.md §4).
 
 Checked against the point's own observables, computed by a different path (the Fourier states and
 work quadratures of `solve_point`): the torque balance holds at every node, the series span one
