@@ -298,19 +298,14 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
     """The compiled function is called with arrays of exactly `chunk_size` (the last chunk is
     padded), whatever the grid size, and so compiles once for grids of any size."""
     calls = []
-    real = _chunks.chunk_solver
+    real = _chunks.chunk_values
 
-    def spy(*key):
-        fn = real(*key)
+    def spy(spec, start, chunk_size):
+        values, valid = real(spec, start, chunk_size)
+        calls.append({k: np.shape(v) for k, v in values.items()})
+        return values, valid
 
-        def call(values):
-            calls.append({k: np.shape(v) for k, v in values.items()})
-            return fn(values)
-
-        call.compiled = fn
-        return call
-
-    monkeypatch.setattr(_chunks, "chunk_solver", spy)
+    monkeypatch.setattr(_chunks, "chunk_values", spy)
     small = spec
     large = parse_sweep(tomllib.loads(big_grid(25)))  # 500 points, 32 chunks
     for s in (small, large):
@@ -319,7 +314,8 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
         assert ds.converged.size == s.size
         assert len(calls) == -(-s.size // CHUNK)
         assert all(shapes == {k: (CHUNK,) for k in BASE_GRID} for shapes in calls), calls
-    compiled = real("series", "dimensional", ())
+    compiled = _chunks._solver(spec)
+    assert compiled is _chunks._solver(large)  # one function for both grids
     assert compiled._cache_size() == 1
 
     # A grid of 10^8 points: one chunk's values are chunk_size long, nothing grid-sized exists.

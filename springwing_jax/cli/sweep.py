@@ -84,7 +84,10 @@ def sweep(
     except SweepInterrupted as err:
         print(err, file=sys.stderr, flush=True)
         sys.exit(128 + err.signum)
-    with ds:
+    import dask
+
+    # A named scheduler: dask would otherwise import `distributed` (a second) to look for one.
+    with ds, dask.config.set(scheduler="threads"):
         n_ok = int(ds.converged.sum())
     wall = time.perf_counter() - t0
     first = timings.get("first_chunk")

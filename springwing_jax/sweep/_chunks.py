@@ -12,15 +12,20 @@ collects the current one, so the solver never waits for the storage.
 """
 
 import functools
+import hashlib
+import os
+from pathlib import Path
 
 import jax
 import numpy as np
 
+from .. import __version__
+from .._exported import _source_hash
 from .._observable import as_array
-from .._parameters import make_model
+from .._parameters import make_model, parameter_names
 from .._point import solve_point
 from .._steady import SolverConfig
-from ._analyses import analysis_solver, variables
+from ._analyses import ANALYSES, analysis_solver, variables
 
 
 def output_variables(spec):
@@ -47,10 +52,50 @@ def chunk_solver(model, form, solver_items):
 
 
 def _solver(spec):
-    solver_items = tuple(sorted(spec.solver.items()))
-    if spec.analysis == "steady_state":
-        return chunk_solver(spec.model, spec.form, solver_items)
-    return analysis_solver(spec.analysis, spec.model, spec.form, solver_items)
+    return compiled_chunk(spec.analysis, spec.model, spec.form,
+                          tuple(sorted(spec.solver.items())), spec.chunk_size)
+
+
+@functools.cache
+def compiled_chunk(analysis, model, form, solver_items, chunk_size):
+    """The chunk function `values -> {variable: array}` for one kind of sweep and chunk size.
+
+    Tracing the solver costs seconds at every start of a process, so when a persistent
+    compilation cache is set (the CLI always sets one) the traced function is also stored there
+    (`jax.export`), keyed by the sweep kind, the chunk size and a hash of the package's sources
+    and versions, and a later process only deserialises it. Any problem with the stored file
+    falls back to tracing.
+    """
+    if analysis == "steady_state":
+        fn = chunk_solver(model, form, solver_items)
+    else:
+        fn = analysis_solver(analysis, model, form, solver_items)
+    names = tuple(variables(analysis, model, form))
+
+    @jax.jit
+    def run(values):
+        result = fn(values)
+        return {n: as_array(getattr(result, n)) for n in names}
+
+    cache = jax.config.jax_compilation_cache_dir
+    if not cache:
+        return run
+    key = hashlib.sha256(repr((analysis, model, form, solver_items, chunk_size, names,
+                               __version__, _source_hash(), jax.__version__)).encode())
+    path = Path(cache) / f"sweep-chunk-{key.hexdigest()[:24]}.jaxexport"
+    try:
+        exported = jax.export.deserialize(path.read_bytes())
+    except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
+        shapes = {n: jax.ShapeDtypeStruct((chunk_size,), np.float64)
+                  for n in parameter_names(model, form) if n != ANALYSES[analysis]["solves_for"]}
+        try:
+            exported = jax.export.export(run)(shapes)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            tmp.write_bytes(exported.serialize())
+            tmp.replace(path)
+        except Exception:  # noqa: BLE001 - an unwritable cache must not stop the sweep
+            return run
+    return jax.jit(exported.call)
 
 
 def chunk_starts(spec):
@@ -83,7 +128,7 @@ def collect(spec, handle):
     """Wait for a dispatched chunk: numpy arrays of its valid (unpadded) points, per variable."""
     result, valid = handle
     names = output_variables(spec)
-    fetched = jax.device_get({n: as_array(getattr(result, n)) for n in names})
+    fetched = jax.device_get({n: result[n] for n in names})
     return {n: np.ascontiguousarray(np.asarray(fetched[n])[:valid], dtype=o.dtype)
             for n, o in names.items()}
 

@@ -11,6 +11,7 @@ import queue
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +20,13 @@ from . import _chunks
 from ._distributed import run_distributed
 from ._progress import Progress
 from ._store import (
+    FinalZarr,
     StoreFault,
     WorkStore,
     acquire,
     check_output,
     dataset,
+    fault,
     finalize,
     open_results,
     remove,
@@ -79,23 +82,38 @@ class _stop_on_signals:
 class _Writer:
     """Stores finished chunks on a thread of its own; its faults are raised in the caller."""
 
-    def __init__(self, store, progress):
-        self.store, self.progress = store, progress
+    def __init__(self, store, progress, final=None, done=()):
+        self.store, self.progress, self.final = store, progress, final
         self.queue = queue.Queue(maxsize=2)
         self.error = None
-        self.thread = threading.Thread(target=self._loop, name="springwing-writer", daemon=True)
+        self.first_written = None
+        self.thread = threading.Thread(target=self._loop, args=(done,), name="springwing-writer",
+                                       daemon=True)
         self.thread.start()
 
-    def _loop(self):
+    def _loop(self, done):
+        try:
+            if self.final is not None:
+                self.final.start(done)
+        except BaseException as err:  # noqa: BLE001 - handed to the caller
+            self.error = err
         while (item := self.queue.get()) is not None:
             if self.error is not None:
                 continue
             index, results = item
             try:
                 self.store.write_chunk(index, results)
+                if self.final is not None:
+                    self.final.chunk_done(index)
+            except OSError as err:
+                self.error = err if isinstance(err, StoreFault) else fault(
+                    err, "write", self.final.path if self.final else self.store.path)
+                continue
             except BaseException as err:  # noqa: BLE001 - handed to the caller
                 self.error = err
                 continue
+            if self.first_written is None:
+                self.first_written = time.perf_counter()
             self.progress.update(len(next(iter(results.values()))))
 
     def _raise(self):
@@ -146,7 +164,7 @@ def _stderr(message):
 
 
 def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
-              scheduler=None, workers=None, log=None):
+              scheduler=None, workers=None, log=None, timings=None):
     """Run a validated sweep; return the labelled `xarray.Dataset`.
 
     **Arguments:**
@@ -163,12 +181,16 @@ def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
     - `scheduler`, `workers`: farm chunks to a dask.distributed cluster at that address, or to
       a local cluster of `workers` processes.
     - `log`: where one-line notes go (`recomputed 1 damaged chunk`, ...); default stderr.
+    - `timings`: optional dict, filled with seconds since the call: `first_chunk` (the first
+      chunk stored: start-up and compilation), `chunks` (all stored), `total`.
 
     **Raises:** `StoreError` (bad output path, exit 2 in the CLI), `StoreBusy` (another sweep
     is writing `out`), `StoreFault` (a filesystem fault while running; finished chunks are
     kept), `SweepInterrupted` (SIGINT or SIGTERM; finished chunks are kept).
     """
     log = log or _stderr
+    timings = {} if timings is None else timings
+    t0 = time.perf_counter()
     todo = _chunks.chunk_starts(spec)
     bar = Progress(spec.size, len(todo), enabled=progress)
     if out is None:
@@ -190,13 +212,14 @@ def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
     lock, created = acquire(out)
     try:
         return _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite,
-                           scheduler, workers)
+                           scheduler, workers, timings, t0)
     finally:
         lock.release()
+        timings["total"] = time.perf_counter() - t0
 
 
 def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, scheduler,
-                workers):
+                workers, timings, t0):
     partial = work_path(out)
     if resume and out.exists():
         remove(partial)  # ours (just made), or left by a run stopped after its final rename
@@ -221,8 +244,9 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
     bar.skip(sum(store._size(i) for i in done), len(done))
     stop = _Stop()
     with _stop_on_signals(stop):
+        final = FinalZarr(store, out) if out.suffix == ".zarr" else None
         try:
-            writer = _Writer(store, bar)
+            writer = _Writer(store, bar, final, done)
             try:
                 try:
                     _run_chunks(spec, remaining, writer, stop, scheduler, workers)
@@ -238,11 +262,14 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
             raise StoreFault(err.errno, f"{err}; {saved} of {len(todo)} chunks are saved in "
                                         f"{partial}: fix this and run again with --resume"
                              ) from None
+        if writer.first_written is not None:
+            timings["first_chunk"] = writer.first_written - t0
+        timings["chunks"] = time.perf_counter() - t0
         if stop:
             raise SweepInterrupted(stop.signum, len(store.marked_chunks()), len(todo))
         # A signal from here on is noted and ignored: finishing takes seconds, not chunks.
         try:
-            finalize(store, out)
+            finalize(store, out, final)
         except StoreFault as err:
             raise StoreFault(err.errno, f"{err}; all {len(todo)} chunks are saved in "
                                         f"{partial}: fix this and run again with --resume"

@@ -44,7 +44,7 @@ from .._steady import SolverConfig
 from ._chunks import chunk_starts, output_variables
 
 SUFFIXES = (".zarr", ".nc")
-FINAL_BLOCK = 2**20  # elements per block of the final arrays
+FINAL_BLOCK = 2**15  # elements per block of the final arrays (256 KiB of float64)
 
 
 class StoreError(ValueError):
@@ -570,14 +570,106 @@ def _fsync_tree(path):
         fsync_dir(root)
 
 
-def finalize(store, out):
-    """Write the final Dataset block by block, check it against the markers, rename it to `out`.
+def _same_bits(a, b):
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+class FinalZarr:
+    """The final Zarr Dataset, written block by block while the sweep runs.
+
+    Its layout (dimensions, coordinates, attributes, empty data arrays) is written first; then
+    each block of the data arrays (a contiguous range of the flat grid, `final_chunks`) is
+    written as soon as every sweep chunk it covers is stored, read back and compared bit for bit
+    with the stored chunks (whose checksums the markers hold). Only one block of one variable is
+    in memory at a time. Runs on the writer thread, so the disk work overlaps the solving.
+    """
+
+    def __init__(self, store, out):
+        self.store, self.out = store, Path(out)
+        self.path = store.path / "final.zarr"
+        spec = store.spec
+        self.chunks = final_chunks(spec.shape)
+        steps = [range(0, n, c) for n, c in zip(spec.shape, self.chunks)]
+        self.blocks = []  # (slices, flat start, flat stop)
+        for corner in np.ndindex(*[len(r) for r in steps]):
+            sl = tuple(slice(steps[d][i], min(steps[d][i] + self.chunks[d], spec.shape[d]))
+                       for d, i in enumerate(corner))
+            start, stop = _block_range(spec, [(x.start, x.stop) for x in sl])
+            self.blocks.append((sl, start, stop))
+        self.pending = list(range(len(self.blocks)))
+        self.done = set()
+        self.group = None
+
+    def start(self, done):
+        """Write the layout, then every block the chunks `done` (stored earlier) complete."""
+        import zarr
+
+        remove(self.path)
+        spec = self.store.spec
+        empty = {n: da.empty(spec.shape, chunks=self.chunks, dtype=d)
+                 for n, d in self.store.variables.items()}
+        dataset(spec, empty).to_zarr(str(self.path), mode="w", consolidated=False,
+                                     compute=False)
+        self.group = zarr.open_group(str(self.path), mode="r+")
+        _fsync_tree(self.path)  # the layout and the coordinates
+        self.chunk_done(*done)
+
+    def _covered(self, start, stop):
+        c = self.store.spec.chunk_size
+        return all(i in self.done for i in range(start // c, (stop - 1) // c + 1))
+
+    def chunk_done(self, *indices):
+        self.done.update(indices)
+        still = []
+        for b in self.pending:
+            sl, start, stop = self.blocks[b]
+            if self._covered(start, stop):
+                self._write(sl, start, stop)
+            else:
+                still.append(b)
+        self.pending = still
+
+    def _write(self, sl, start, stop):
+        shape = tuple(x.stop - x.start for x in sl)
+        for name in self.store.variables:
+            values = self.store.read_flat(name, start, stop).reshape(shape)
+            array = self.group[name]
+            array[sl] = values
+            if not _same_bits(array[sl], values):
+                raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
+                                            f"{start}:{stop} differs from its stored chunks")
+            # Durable now, in the background: the chunk file and the folders above it.
+            key = [str(x.start // c) for x, c in zip(sl, self.chunks)]
+            path = self.path / name / "c" / Path(*key) if key else self.path / name / "c"
+            _fsync_tree(path)
+            for parent in path.parents:
+                fsync_dir(parent)
+                if parent == self.path / name:
+                    break
+
+    def finish(self):
+        """Check that every block is written, make the store durable and rename it to OUT."""
+        if self.pending:
+            raise StoreFault(errno.EIO, f"cannot finish {self.path}: {len(self.pending)} "
+                                        "blocks are missing")
+        remove(self.out)
+        os.rename(self.path, self.out)
+        fsync_dir(self.out.parent)
+
+
+def finalize(store, out, final=None):
+    """Finish the output: rename the block-by-block `final` Zarr store, or (netCDF) write the
+    final Dataset block by block, check it against the markers, and rename it to `out`.
 
     Raises `StoreFault` (the work store is left as it was, resumable) on any filesystem fault.
     """
     out = Path(out)
     tmp = store.path / ("final" + out.suffix)
     try:
+        if final is not None:
+            final.finish()
+            return
         remove(tmp)
         ds = _lazy_dataset(store)
         # One block at a time: memory is bounded by a block, whatever the grid size.
