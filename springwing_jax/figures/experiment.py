@@ -199,7 +199,7 @@ def resonance_vs_natural(ctx):
         ax.set_xlabel(style.label("motor amplitude", "deg"))
         ax.set_ylabel(style.label("resonant frequency $f_r$", "Hz"))
         ax.set_title(f"b) exact peak gain, gamma = {MAP_LOSS:g}")
-        ax.legend(ncol=2, fontsize=5.5)
+        ax.legend(fontsize=5.5, loc="center left", bbox_to_anchor=(1.0, 0.5))
         paths = save_figure(ctx, "resonance_vs_natural", fig)
     data = res[["resonant_frequency", "peak_gain", "natural_frequency", "weis_fogh",
                 "converged"]].copy()

@@ -7,7 +7,7 @@ import xarray as xr
 
 from .. import style
 from ..closed_forms import quality_factor_fit
-from ._common import Q_LOSSES, save_figure, write_data
+from ._common import MAP_LOSS, save_figure, write_data
 from ._stats import linear_fit
 from .experiment import resonance_table
 
@@ -47,7 +47,7 @@ def insects(ctx):
         ax.plot(n_line, quality_factor_fit(n_line), "k--", label="paper: 0.18 N + 1.11")
         for i, name in enumerate(names):
             ax.plot(n[i], q_paper[i], "kD", ms=3)
-            j0 = list(losses).index(Q_LOSSES[0]) if Q_LOSSES[0] in losses else 0
+            j0 = list(losses).index(MAP_LOSS) if MAP_LOSS in losses else 0
             ax.plot(n[i], q_engine[j0, i], "o", color=style.OKABE_ITO[j0], ms=3)
             ax.annotate(name.replace("_", " "), (n[i], q_paper[i]), fontsize=5.5,
                         xytext=(3, -8 if name == "bumblebee" else 4),

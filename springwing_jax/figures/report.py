@@ -25,7 +25,7 @@ from ..closed_forms import (
     QUALITY_FIT_C2_CI,
     bennett_reduced_stiffness,
 )
-from ._common import read_data
+from ._common import MAP_LOSS, read_data
 from ._stats import agreement, linear_fit
 
 # The paper's stated values (its text), used only in the "paper" column.
@@ -177,7 +177,9 @@ def _q_entries(ds):
             "not comparable",
             "The paper's R^2 and RMSE are of its EXPERIMENT against Bennett's curve; these are "
             "the simulation's (R^2 = 1 - SS(K - Bennett) / SS(K - mean K)). The exact gain "
-            "peak follows its own curve, close to 1 + (8 / 3 pi N)^2, not Bennett's.",
+            "peak follows its own curve, close to 1 + (8 / 3 pi N)^2, not Bennett's; R^2 is "
+            "negative when the points' offset from Bennett's curve exceeds their own spread "
+            "about their mean.",
             pts + f"; {n} points"))
     if "quality_factor_half_power" in ds:
         for loss in ds.loss.values:
@@ -204,14 +206,26 @@ def _q_entries(ds):
     dist = {row["loss"]: math.hypot((row["slope"] - c1) / c1_ci, (row["intercept"] - c2) / c2_ci)
             for row in q_fit if row["slope"] is not None and math.isfinite(row["slope"])}
     best = min(dist, key=dist.get) if dist else float("nan")
+    row = next((r for r in q_fit if r["loss"] == best), None)
+    detail = ""
+    if row is not None:
+        s_in = row["slope_ci95"][0] <= c1 + c1_ci and row["slope_ci95"][1] >= c1 - c1_ci
+        i_in = (row["intercept_ci95"][0] <= c2 + c2_ci
+                and row["intercept_ci95"][1] >= c2 - c2_ci)
+        detail = (f" At gamma = {best:g} the slope {row['slope']:.3g} "
+                  f"{'overlaps' if s_in else 'misses'} the paper's interval and the intercept "
+                  f"{row['intercept']:.3g} {'overlaps' if i_in else 'misses'} it. The undamped "
+                  "equations the paper's simulations are 'based off' give a slope "
+                  f"{q_fit[0]['slope']:.3g} at gamma = {q_fit[0]['loss']:g}: the paper's fit "
+                  "is not from undamped simulations; it is closest to gamma ~ "
+                  f"{best:g}, and the paper's Q figure shows experiment.")
     entries.append(_entry(
         "plausible_loss", "the loss factor the paper's Q fit most plausibly came from",
         "not stated (simulations 'based off' the undamped equations)", best,
         {f"{k:g}": v for k, v in dist.items()}, "not comparable",
         "Distance of the engine's (c1, c2) from the paper's, in units of the paper's 95% "
         "half-widths, for each simulated loss factor (difference column); the smallest is "
-        "the engine value. The paper's intervals are also narrower than a fit over these "
-        "points allows, and its text fits experiment and simulation alike.", pts))
+        "the engine value." + detail, pts))
     return entries, q_fit, k_fit
 
 
@@ -240,19 +254,31 @@ def _resonance_entries(ds):
     g_exact = ds.peak_gain.sel(loss=loss).values
     d = f_poly - exact
     dg = ds.polyfit_gain.values / g_exact - 1
-    step = float(np.diff(ds.attrs["paper_frequencies"])[0])
+    grid = np.asarray(ds.attrs["paper_frequencies"], dtype=float)
+    step = float(np.diff(grid)[0])
     worst = float(np.nanmax(np.abs(d)))
+    outside = (exact < grid[0]) | (exact > grid[-1])
+    inside = np.where(outside, np.nan, np.abs(d))
+    systems = sorted({(float(ds.inertia[i]), float(ds.stiffness[j]))
+                      for i, j, _ in zip(*np.nonzero(outside))})
     entries.append(_entry(
         "polyfit_vs_exact", "the paper's resonance estimator against the exact maximiser (Hz)",
         "5th-order polynomial through the 12 samples nearest the sampled peak",
         dict(mean_difference=float(np.nanmean(d)), max_abs_difference=worst,
-             peak_gain_max_relative=float(np.nanmax(np.abs(dg)))),
+             max_abs_difference_inside_grid=float(np.nanmax(inside)),
+             peak_gain_max_relative=float(np.nanmax(np.abs(dg))),
+             curves_with_resonance_outside_grid=int(outside.sum())),
         dict(mean=float(np.nanmean(d)), max_abs=worst),
         "agrees" if worst < step / 2 else "differs",
         f"Polyfit minus exact resonant frequency. 12 samples span {11 * step:g} Hz, far more "
         "than a sharp peak's half-maximum width, so the polynomial cannot follow the peak: its "
-        "maximum is pulled toward the bulk of the samples. Criterion: within half the "
-        f"{step:g} Hz grid step.",
+        "maximum is pulled toward the bulk of the samples, and the peak gain is misjudged "
+        f"by up to {100 * float(np.nanmax(np.abs(dg))):.0f}%. "
+        + (f"{int(outside.sum())} curves (systems I, k = "
+           + "; ".join(f"{a * 1e3:g}e-3, {b:g}" for a, b in systems)
+           + f") resonate outside the grid's {grid[0]:g} ... {grid[-1]:g} Hz, where the "
+           "estimator can only return a grid edge. " if outside.any() else "")
+        + f"Criterion: within half the {step:g} Hz grid step.",
         f"steady states of {_systems(ds)} x {_amplitudes(ds)} on the 0.5 ... 3.9 Hz grid in "
         f"{step:g} Hz steps, loss factor {loss:g}; against the exact resonance of the same"))
     return entries
@@ -290,13 +316,17 @@ def _series_entries(ds):
         f"{nc[0]:g} to {nc[-1]:g} (geometric) x gamma = "
         f"{', '.join(f'{v:g}' for v in pos.curve_loss.values)}"))
     ssd = ds.curve_ssd.values
+    gap = (eff - ds.curve_parallel).isel(curve_loss=-1).values
+    where = "above" if np.nanmean(gap) > 0 else "below"
     entries.append(_entry(
         "series_vs_parallel_ssd", "sum of squared differences, series on Bennett's curve vs "
         "the parallel closed form", "grows with gamma (figure, no number)",
         {f"gamma={g:g}": float(v) for g, v in zip(ds.curve_loss.values, ssd)},
         None, "agrees" if bool(np.all(np.diff(ssd[1:]) > 0)) else "differs",
-        "The series efficiency falls faster with N than 1 / (1 + (3 pi/8) gamma N); the gap "
-        "grows with gamma. Verdict on the trend (increasing in gamma for gamma > 0).",
+        f"On Bennett's curve the series efficiency lies {where} 1 / (1 + (3 pi/8) gamma N) "
+        f"(by {np.nanmean(np.abs(gap)):.3g} on average at gamma = "
+        f"{float(ds.curve_loss[-1]):g}); the gap grows with gamma. Verdict on the trend "
+        "(increasing in gamma for gamma > 0).",
         f"the same {nc.size} N x {ds.curve_loss.size} gamma points"))
     return entries, eta0, dict(loss=[float(v) for v in pos.curve_loss.values],
                                all_decreasing=all_dec, worst_increase=worst_inc)
@@ -319,7 +349,8 @@ def _insect_entries(ds, q_ds):
     fits = {float(loss): linear_fit(q_ds.weis_fogh.sel(loss=loss).values,
                                     q_ds.quality_factor.sel(loss=loss).values)
             for loss in q_ds.loss.values}
-    ref = min(fits)
+    # The reference is the loss factor of the package's paper sweeps (not chosen to match).
+    ref = MAP_LOSS if MAP_LOSS in fits else min(fits)
     out, entries = {}, []
     for name, n in zip(ds.flyer.values, ds.weis_fogh.values):
         name = str(name)
@@ -334,8 +365,8 @@ def _insect_entries(ds, q_ds):
             q_pap, dict(q=q_eng, by_loss=by_loss), q_eng - q_pap,
             "agrees" if abs(q_eng - q_pap) < 0.1 else "differs",
             f"Engine: its own fit at gamma = {ref:g} evaluated at N = {n:g}; paper: its text "
-            f"(its formula gives {QUALITY_FIT_C1 * n + QUALITY_FIT_C2:.3f}; the text rounds "
-            "down). Criterion: within 0.1.",
+            f"(its formula gives {QUALITY_FIT_C1 * n + QUALITY_FIT_C2:.3f}). The difference "
+            "is mostly the fits' intercepts. Criterion: within 0.1.",
             "the q_fit points"))
     return entries, out
 
@@ -378,7 +409,9 @@ def _touch_entry(ds):
              k_star_minus_gain_max={f"N={a:g}": float(b - c) for a, b, c in zip(n, ks, kg)}),
         "differs",
         "eta = 1 exactly only at one K* per N: the root of the spring torque at the motor "
-        "reversal (the negative lobe of the motor power vanishes only there). On both sides "
+        "reversal (the negative lobe of the motor power vanishes only there); there "
+        f"|1 - eta| <= {float(np.nanmax(np.abs(1 - eta))):.1g}, the engine's accuracy. "
+        "On both sides "
         f"1 - eta grows as |K - K*|^p with p = {_g(finding['exponent_min'], 3)} ... "
         f"{_g(finding['exponent_max'], 3)} (a cubic touch), which is why a grid looks flat: on "
         f"the N = {finding['user_scan']['weis_fogh']:g}, {user_k.size}-point scan "
