@@ -1,10 +1,12 @@
-"""A serialised, ready-to-call point function for fast cold starts of `springwing point`.
+"""Serialised, ready-to-call functions for fast cold starts of the CLI's interactive commands
+(`springwing point`, `resonance`, `optimise`).
 
 JAX's persistent compilation cache skips XLA compilation on a second run, but tracing the solver
-in Python still costs a second or more. `exported_point` stores the traced function itself
-(`jax.export`, StableHLO) beside the compilation cache, keyed by model, form, solver settings,
-the versions of the package and of JAX and a hash of the package's sources, so a later process
-only deserialises it. Any problem with the stored file falls back to tracing (and rewrites it).
+in Python still costs a second or more (about ten for the resonance search). Each function here
+stores the traced function itself (`jax.export`, StableHLO) beside the compilation cache, keyed
+by its name, its static settings, the versions of the package and of JAX and a hash of the
+package's sources, so a later process only deserialises it. Any problem with the stored file
+falls back to tracing (and rewrites it).
 """
 
 from pathlib import Path
@@ -48,37 +50,104 @@ def _source_hash():
     return digest.hexdigest()[:16]
 
 
+def _cached(name, fn, n, settings, cache_dir):
+    """`fn` (a jitted function of one float64 vector of length `n`), deserialised from
+    `cache_dir` when a matching export is stored there, else traced, exported and stored.
+
+    The key is `name`, the `settings` (everything static the trace depends on), the package
+    and JAX versions and the source hash. Any problem with the stored file falls back to
+    tracing; an unwritable cache to plain `fn`.
+    """
+    if cache_dir is None:
+        return fn
+    from . import __version__
+
+    key = "-".join(str(p) for p in (name, *settings, __version__, _source_hash(),
+                                    jax.__version__))
+    path = Path(cache_dir) / f"{key}.jaxexport"
+    try:
+        return jax.export.deserialize(path.read_bytes()).call
+    except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
+        try:
+            exp = jax.export.export(fn)(jax.ShapeDtypeStruct((n,), jnp.float64))
+            tmp = path.with_suffix(".tmp")
+            tmp.write_bytes(exp.serialize())
+            tmp.replace(path)
+            return exp.call
+        except Exception:  # noqa: BLE001 - an unwritable cache must not stop the run
+            return fn
+
+
+def _vector(values, names):
+    return jnp.asarray([float(values[k]) for k in names], dtype=jnp.float64)
+
+
 def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     """A function `values (dict, user units) -> dict of floats` for one system kind.
 
     Values must already be validated (`make_model` on the concrete values does that).
     """
-    from . import __version__
-
     fn, n = _flat_point(model, form, config)
-    call = fn
-    if cache_dir is not None:
-        key = "-".join(str(p) for p in (
-            "point", model, form, *config.to_dict().values(), __version__, _source_hash(),
-            jax.__version__))
-        path = Path(cache_dir) / f"{key}.jaxexport"
-        try:
-            call = jax.export.deserialize(path.read_bytes()).call
-        except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
-            try:
-                exp = jax.export.export(fn)(jax.ShapeDtypeStruct((n,), jnp.float64))
-                tmp = path.with_suffix(".tmp")
-                tmp.write_bytes(exp.serialize())
-                tmp.replace(path)
-                call = exp.call
-            except Exception:  # noqa: BLE001 - an unwritable cache must not stop the run
-                call = fn
+    call = _cached("point", fn, n, (model, form, *config.to_dict().values()), cache_dir)
     names = parameter_names(model, form)
 
     def point(values):
-        x = jnp.asarray([float(values[k]) for k in names], dtype=jnp.float64)
-        out = [float(v) for v in call(x)]
+        out = [float(v) for v in call(_vector(values, names))]
         return dict(zip(outputs(model, form), out))
 
     return point
 
+
+def _fields(result, keys, dtype):
+    return [jnp.asarray(as_array(getattr(result, k)), dtype=dtype) for k in keys]
+
+
+def exported_resonance(config=SolverConfig(), cache_dir=None):
+    """`values (dict, user units, a dimensional series system) -> (resonance, gains)`:
+    `resonance` a dict of every `Resonance` observable (floats; flags as 0/1), `gains` the
+    kinematic gains at `PAPER_FREQUENCIES` (for the paper's polynomial estimate). One exported
+    function, as `exported_point`, so that `springwing resonance` never traces the search."""
+    from ._resonance import PAPER_FREQUENCIES, Resonance, resonance, sampled_gains
+
+    names = parameter_names("series", "dimensional")
+    keys = tuple(observables(Resonance))
+
+    def run(x):
+        system = make_model("series", "dimensional", dict(zip(names, x)))
+        res = resonance(system, config)
+        gains = sampled_gains(system, PAPER_FREQUENCIES, config)
+        return jnp.concatenate([jnp.stack(_fields(res, keys, x.dtype)), gains.astype(x.dtype)])
+
+    call = _cached("resonance", jax.jit(run), len(names), tuple(config.to_dict().values()),
+                   cache_dir)
+
+    def fn(values):
+        out = [float(v) for v in call(_vector(values, names))]
+        return dict(zip(keys, out[:len(keys)])), out[len(keys):]
+
+    return fn
+
+
+def exported_optimum(form, objective, config=SolverConfig(), cache_dir=None):
+    """`(values (dict, user units), bounds) -> dict` of every `StiffnessOptimum` observable
+    (floats; flags as 0/1) for a series system of `form` (`"dimensional"`: its stiffness is
+    ignored; `"nondimensional"`: its reduced stiffness is ignored). The bounds are an input of
+    the exported function, so one export serves every search interval."""
+    from ._optimise import StiffnessOptimum, optimal_stiffness
+
+    names = parameter_names("series", form)
+    keys = tuple(observables(StiffnessOptimum))
+
+    def run(x):
+        system = make_model("series", form, dict(zip(names, x[:-2])))
+        res = optimal_stiffness(system, objective, config, bounds=(x[-2], x[-1]))
+        return jnp.stack(_fields(res, keys, x.dtype))
+
+    call = _cached("optimum", jax.jit(run), len(names) + 2,
+                   (form, objective, *config.to_dict().values()), cache_dir)
+
+    def fn(values, bounds):
+        x = jnp.concatenate([_vector(values, names), jnp.asarray(bounds, dtype=jnp.float64)])
+        return dict(zip(keys, (float(v) for v in call(x))))
+
+    return fn

@@ -42,25 +42,27 @@ def resonance(
     if model != "series":
         raise UserError("--model: resonance is defined for the series system (the parallel "
                         "model has no kinematic gain)")
-    system = series_system(inertia, stiffness, drag, loss, motor_amplitude, None,
-                           ("inertia", "stiffness", "drag", "loss", "motor_amplitude"))
+    series_system(inertia, stiffness, drag, loss, motor_amplitude, None,  # validates
+                  ("inertia", "stiffness", "drag", "loss", "motor_amplitude"))
     config = solver_config(steps)
-    enable_compilation_cache()
-    import equinox as eqx
+    from .. import closed_forms
+    from .._exported import exported_resonance
+    from .._observable import observables
+    from .._resonance import PAPER_FREQUENCIES, Resonance, polyfit_resonance
 
-    import springwing_jax as sw
-
-    res = sw.resonance_jit(system, config)
-    gains = eqx.filter_jit(sw.sampled_gains)(system, sw.PAPER_FREQUENCIES, config)
-    f_poly, g_poly = sw.polyfit_resonance(sw.PAPER_FREQUENCIES, gains)
-    reported = {k: o for k, o in sw.observables(sw.Resonance).items()
+    values = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss,
+                  motor_amplitude=motor_amplitude, frequency=1.0)  # frequency: ignored
+    # The search and the paper's sampled gains, one exported, pre-traced function (as `point`).
+    res, gains = exported_resonance(config, enable_compilation_cache())(values)
+    f_poly, g_poly = polyfit_resonance(PAPER_FREQUENCIES, gains)
+    reported = {k: o for k, o in observables(Resonance).items()
                 if o.sweep and k != "converged"}
     out = {"model": "series", "motor_amplitude": motor_amplitude}
-    out.update({k: float(getattr(res, k)) for k in reported})
+    out.update({k: o.dtype(res[k]).item() for k, o in reported.items()})
     out["polyfit_resonant_frequency"] = f_poly
     out["polyfit_peak_gain"] = g_poly
-    out["quality_factor_paper_fit"] = float(sw.closed_forms.quality_factor_fit(res.weis_fogh))
-    out["converged"] = bool(res.converged)
+    out["quality_factor_paper_fit"] = float(closed_forms.quality_factor_fit(res["weis_fogh"]))
+    out["converged"] = bool(res["converged"])
     units = {k: o.unit for k, o in reported.items() if o.unit != "1"}
     units.update(polyfit_resonant_frequency="Hz", motor_amplitude="deg")
     emit(out, as_json, "springwing resonance: dimensional series system", units)
@@ -98,16 +100,22 @@ def optimise(
             if val is not None:
                 raise UserError(f"{flag(name)} does not apply with --weis-fogh")
         # The reduced stiffness is what the optimiser solves for; 1.0 is a placeholder.
-        system = build_model("series", "nondimensional",
-                             dict(weis_fogh=weis_fogh, reduced_stiffness=1.0, loss=loss))
+        values = dict(weis_fogh=weis_fogh, reduced_stiffness=1.0, loss=loss)
+        build_model("series", "nondimensional", values)  # validates, naming the flag
     else:
-        system = series_system(inertia, None, drag, loss, motor_amplitude, frequency,
-                               ("inertia", "drag", "loss", "motor_amplitude", "frequency"))
+        series_system(inertia, None, drag, loss, motor_amplitude, frequency,
+                      ("inertia", "drag", "loss", "motor_amplitude", "frequency"))
+        values = dict(inertia=inertia, stiffness=1.0, drag=drag, loss=loss,
+                      motor_amplitude=motor_amplitude, frequency=frequency)  # stiffness: ignored
     config = solver_config(steps)
-    enable_compilation_cache()
-    import springwing_jax as sw
+    from .._exported import exported_optimum
+    from .._observable import observables
+    from .._optimise import StiffnessOptimum
 
-    res = sw.optimal_stiffness_jit(system, objective, config, bounds=(k_min, k_max))
+    form = "nondimensional" if nondim else "dimensional"
+    # The scan and the golden-section search, one exported, pre-traced function (as `point`).
+    res = exported_optimum(form, objective, config, enable_compilation_cache())(
+        values, (k_min, k_max))
     if nondim:
         out = {"model": "series", "form": "nondimensional", "weis_fogh": weis_fogh,
                "loss": loss, "objective": objective}
@@ -118,11 +126,11 @@ def optimise(
                "objective": objective}
         keys = ("stiffness", "reduced_stiffness", "gain", "efficiency", "weis_fogh",
                 "bennett_reduced_stiffness")
-    out.update({k: float(getattr(res, k)) for k in keys})
-    out["converged"] = bool(res.converged)
-    units = {k: o.unit for k, o in sw.observables(sw.StiffnessOptimum).items() if o.unit != "1"}
+    out.update({k: res[k] for k in keys})
+    out["converged"] = bool(res["converged"])
+    units = {k: o.unit for k, o in observables(StiffnessOptimum).items() if o.unit != "1"}
     emit(out, as_json, f"springwing optimise: maximise {objective}",
          {**units, "motor_amplitude": "deg", "frequency": "Hz"})
-    if not res.converged:
+    if not out["converged"]:
         typer.echo("warning: the optimum lies at a bound of the search or a solve failed",
                    err=True)
