@@ -16,7 +16,7 @@ from ._observable import observable
 from ._point import solve_point
 from ._steady import SolverConfig
 from .closed_forms import bennett_reduced_stiffness
-from .models import SeriesSpringWing
+from .models import AbstractSpringWing, SeriesSpringWing
 
 OBJECTIVES = ("gain", "efficiency")
 
@@ -58,8 +58,10 @@ def _optimum(point_at, log_grid, objective, stiffness_of):
     )
 
 
-def optimal_stiffness(system, objective="efficiency", config=SolverConfig(), *,
-                      bounds=(0.2, 5.0), scan_points=32):
+def optimal_stiffness(system: AbstractSpringWing, objective: str = "efficiency",
+                      config: SolverConfig = SolverConfig(), *,
+                      bounds: tuple[float, float] = (0.2, 5.0),
+                      scan_points: int = 32) -> StiffnessOptimum:
     """The spring that maximises the efficiency or the gain of `system` (docs/model.md §6).
 
     **Arguments:**
@@ -129,7 +131,8 @@ def _check_nondimensional(system, name):
                         f"NondimensionalParallel), got {type(system).__name__}")
 
 
-def efficiency_gradient(system, config=SolverConfig()):
+def efficiency_gradient(system: AbstractSpringWing,
+                        config: SolverConfig = SolverConfig()) -> Float[Array, "2"]:
     """`(d eta / d N, d eta / d K_hat)` of a non-dimensional `system`, exactly (forward mode)."""
     _check_nondimensional(system, "efficiency_gradient")
 
@@ -144,8 +147,10 @@ def _at(system, x):
     return eqx.tree_at(lambda s: (s.weis_fogh, s.reduced_stiffness), system, (x[0], x[1]))
 
 
-def minimum_gradient_stiffness(system, config=SolverConfig(), *, bounds=(0.2, 5.0),
-                               scan_points=32):
+def minimum_gradient_stiffness(system: AbstractSpringWing,
+                               config: SolverConfig = SolverConfig(), *,
+                               bounds: tuple[float, float] = (0.2, 5.0),
+                               scan_points: int = 32) -> MinimumGradient:
     """The minimum-gradient-of-efficiency stiffness at the `(N, gamma)` of a non-dimensional
     `system` (its `reduced_stiffness` is ignored; paper Fig. DynEff a, dashed lines): the
     `K_hat` minimising `|grad eta|^2` over the `(N, K_hat)` plane.

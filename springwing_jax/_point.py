@@ -7,9 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from ._floquet import floquet_modulus, half_period_jacobian, settling_periods
 from ._observable import observable
 from ._observables import period_observables, period_timeseries
 from ._steady import SolverConfig, Status, steady_state
+from .models import AbstractSpringWing
 
 WORK_UNIT = "(I w^2 th0^2)"
 """The unit of non-dimensional works."""
@@ -48,6 +50,12 @@ class PointResult(eqx.Module):
         "J", "rectified positive motor work per period", nondimensional_unit=WORK_UNIT)
     energy_residual: Float[Array, "*batch"] = observable(
         "1", "(W_motor_net - W_aero - W_struct) / W_motor_net")
+    floquet_modulus: Float[Array, "*batch"] = observable(
+        "1", "largest Floquet multiplier modulus |rho| of the orbit (a perturbation shrinks by "
+        "|rho| per period; >= 1 is flagged as not converged)")
+    settling_periods: Float[Array, "*batch"] = observable(
+        "1", "drive periods for a perturbation of the orbit to shrink 100-fold, "
+        "ln 100 / -ln |rho|")
     converged: Bool[Array, "*batch"] = observable(
         "1", "steady-state solve converged", dtype=np.bool_)
     residual: Float[Array, "*batch"] = observable(
@@ -58,7 +66,8 @@ class PointResult(eqx.Module):
                                 sweep=False)
 
 
-def solve_point(model, config=SolverConfig(), *, throw=False):
+def solve_point(model: AbstractSpringWing, config: SolverConfig = SolverConfig(), *,
+                throw: bool = False) -> PointResult:
     """Periodic steady state and all observables of one operating point.
 
     **Arguments:**
@@ -80,7 +89,11 @@ def solve_point(model, config=SolverConfig(), *, throw=False):
     scale = model.angle_scale()
     work = model.work_scale()
     nan = jnp.full_like(obs.amplitude, jnp.nan)
-    converged = ss.status == Status.converged
+    modulus = floquet_modulus(
+        half_period_jacobian(osc, ss.phase_start, ss.angle_start, config.steps))
+    status = Status.where((ss.status == Status.converged) & ~(modulus < 1), Status.unstable,
+                          ss.status)
+    converged = status == Status.converged
     values = dict(
         wing_amplitude=scale * obs.amplitude,
         phase=obs.phase,
@@ -94,6 +107,8 @@ def solve_point(model, config=SolverConfig(), *, throw=False):
         work_motor_net=work * obs.work_motor_net,
         work_motor_positive=work * obs.work_motor_positive,
         energy_residual=obs.energy_residual,
+        floquet_modulus=modulus,
+        settling_periods=settling_periods(modulus),
     )
     values = {k: jnp.where(converged, v, jnp.nan) for k, v in values.items()}
     result = PointResult(
@@ -101,14 +116,15 @@ def solve_point(model, config=SolverConfig(), *, throw=False):
         converged=converged,
         residual=ss.residual,
         iterations=ss.iterations,
-        status=ss.status,
+        status=status,
     )
     if throw:
-        result = ss.status.error_if(result, ~converged)
+        result = status.error_if(result, ~converged)
     return result
 
 
-def point_timeseries(model, config=SolverConfig()):
+def point_timeseries(model: AbstractSpringWing,
+                     config: SolverConfig = SolverConfig()) -> dict[str, Float[Array, " nodes"]]:
     """The steady period of one operating point as time series, in the model's units.
 
     **Returns:** a dict: `time` (s; drive-phase `tau` for non-dimensional points), `angle` (rad),

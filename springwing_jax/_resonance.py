@@ -52,7 +52,8 @@ class Resonance(eqx.Module):
         "1", "the gain falls to half its peak below resonance", dtype=np.bool_, sweep=False)
 
 
-def resonance(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
+def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *,
+              scan_points: int = 48, span: tuple[float, float] = (0.1, 4.0)) -> Resonance:
     """Resonance of a `SeriesSpringWing` at its motor amplitude (its own `frequency` is ignored).
 
     **Arguments:**

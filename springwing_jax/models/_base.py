@@ -9,7 +9,9 @@ import dataclasses
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Real
 
 _KEY = "springwing_parameter"
 
@@ -92,3 +94,22 @@ class AbstractSpringWing(eqx.Module):
     @property
     def solve_drive(self):
         return not self.dimensional
+
+
+class AbstractDimensional(AbstractSpringWing):
+    """A dimensional system: inertia, spring, drag and loss (SI units), plus the drive that each
+    subclass adds (its amplitude, then `frequency` in Hz, `w = 2 pi f`)."""
+
+    inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
+    stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
+    drag: Real[ArrayLike, "*batch"] = parameter(
+        "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
+    loss: Real[ArrayLike, "*batch"] = parameter(
+        "1", "structural loss factor gamma", nonnegative=True)
+
+    dimensional = True
+
+    @property
+    def omega(self):
+        """Angular drive frequency `w = 2 pi f` (rad/s)."""
+        return 2 * jnp.pi * self.frequency

@@ -4,10 +4,10 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike, Real
 
 from .._canonical import CanonicalOscillator
-from ._base import AbstractSpringWing, parameter
+from ._base import AbstractDimensional, parameter
 
 
-class ParallelSpringWing(AbstractSpringWing):
+class ParallelSpringWing(AbstractDimensional):
     """Dimensional parallel system: the torque acts on the wing, the spring to ground.
 
     `I th'' + k th + (gamma k / w) th' + Gamma |th'| th' = T0 sin(w t)`.
@@ -18,21 +18,11 @@ class ParallelSpringWing(AbstractSpringWing):
     The canonical angle scale is `s = T0 / (I w^2)`, the angle a free inertia reaches.
     """
 
-    inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
-    stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
-    drag: Real[ArrayLike, "*batch"] = parameter(
-        "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
-    loss: Real[ArrayLike, "*batch"] = parameter(
-        "1", "structural loss factor gamma", nonnegative=True)
     torque_amplitude: Real[ArrayLike, "*batch"] = parameter("N m", "applied torque amplitude T0")
     frequency: Real[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = False
     dimensional = True
-
-    @property
-    def omega(self):
-        return 2 * jnp.pi * self.frequency
 
     def angle_scale(self):
         return self.torque_amplitude / (self.inertia * self.omega**2)

@@ -4,10 +4,10 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike, Real
 
 from .._canonical import CanonicalOscillator
-from ._base import AbstractSpringWing, parameter
+from ._base import AbstractDimensional, parameter
 
 
-class SeriesSpringWing(AbstractSpringWing):
+class SeriesSpringWing(AbstractDimensional):
     """Dimensional series system: the motor drives the wing through the spring.
 
     `I th'' + Gamma |th'| th' = k (ph - th) + (gamma k / w)(ph' - th')`, `ph = ph0 sin(w t)`.
@@ -22,21 +22,11 @@ class SeriesSpringWing(AbstractSpringWing):
     - `frequency`: drive frequency `f` (Hz), `w = 2 pi f`.
     """
 
-    inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
-    stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
-    drag: Real[ArrayLike, "*batch"] = parameter(
-        "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
-    loss: Real[ArrayLike, "*batch"] = parameter(
-        "1", "structural loss factor gamma", nonnegative=True)
     motor_amplitude: Real[ArrayLike, "*batch"] = parameter("rad", "motor angle amplitude ph0")
     frequency: Real[ArrayLike, "*batch"] = parameter("Hz", "drive frequency f")
 
     series = True
     dimensional = True
-
-    @property
-    def omega(self):
-        return 2 * jnp.pi * self.frequency
 
     def angle_scale(self):
         return self.motor_amplitude
