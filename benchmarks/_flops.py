@@ -126,7 +126,8 @@ def summarise(flops, points_per_s, peaks):
     for kind in ("useful", "executed"):
         rate = flops[kind] * points_per_s
         out[f"achieved_{kind}_flops"] = rate
-        out[f"fraction_of_theoretical_{kind}"] = rate / peaks["theoretical_flops"]
+        theoretical = peaks["theoretical_flops"]
+        out[f"fraction_of_theoretical_{kind}"] = rate / theoretical if theoretical else None
         out[f"fraction_of_dgemm_{kind}"] = rate / peaks["measured_dgemm_flops"]
     return out
 

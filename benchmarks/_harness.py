@@ -153,8 +153,37 @@ def machine():
         python=platform.python_version(),
         jax=jax.__version__,
         platform=platform.platform(),
-        backend=jax.default_backend(),
+        commit=_git_commit(),
+        **device(),
     )
+
+
+def _git_commit():
+    """`git describe`-like id of the checkout the benchmarks run from ("+dirty" if edited)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, check=True,
+                              capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+dirty" if dirty.strip() else "")
+
+
+def device():
+    """The device the engine runs on: JAX's backend, the card's name (`device_kind`, e.g.
+    "NVIDIA H100 80GB HBM3"; the CPU's model name on the CPU backend), how many, and whether
+    float64 is on (the package enables it at import; every figure here is float64)."""
+    import jax.numpy as jnp
+
+    devices = jax.devices()
+    backend = jax.default_backend()
+    kind = devices[0].device_kind if devices else None
+    if backend == "cpu":
+        kind = _lscpu().get("Model name", platform.processor()) or kind
+    return dict(backend=backend, device_kind=kind, device_count=len(devices),
+                float64=bool(jnp.zeros(()).dtype == jnp.float64))
 
 
 def _mem_gib():
@@ -193,9 +222,32 @@ def other_processes_cpu(sample_s=1.0):
     return round(total, 1)
 
 
+def _device_dgemm(n=4096):
+    """float64 matmul rate of JAX's default device (an accelerator), best of 3."""
+    import jax.numpy as jnp
+
+    a = jax.random.uniform(jax.random.key(0), (n, n), dtype=jnp.float64)
+    mm = jax.jit(lambda x: x @ x)
+    jax.block_until_ready(mm(a))
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        jax.block_until_ready(mm(a))
+        times.append(time.perf_counter() - t0)
+    return 2 * n**3 / min(times)
+
+
 def peak_flops():
-    """Theoretical float64 peak of the cores (stated assumptions) and a measured DGEMM rate."""
+    """Theoretical float64 peak of the cores (stated assumptions) and a measured DGEMM rate.
+
+    On an accelerator only the measured rate (`jit(x @ x)`, float64, on the device): no
+    theoretical peak is assumed for a card (`theoretical_flops` is None).
+    """
     m = machine()
+    if m["backend"] != "cpu":
+        return dict(theoretical_flops=None, assumptions=f"{m['device_kind']}: not modelled",
+                    measured_dgemm_flops=_device_dgemm(),
+                    dgemm_note="jax.jit(x @ x), 4096 x 4096 float64 on the device, best of 3")
     cores = m["cpus"] or 1
     ghz = (m["cpu_mhz"] or 0) / 1e3
     if m["avx512f"]:

@@ -21,6 +21,29 @@ PAPER_FREQUENCY_HZ = tuple(round(0.5 + 0.2 * i, 10) for i in range(18))  # 0.5 .
 # W2: the non-dimensional series efficiency map, 50 x 100 x 20 = 1e5 points.
 MAP_SHAPE = (50, 100, 20)
 MAP_QUICK_SHAPE = (8, 8, 8)
+# On a GPU the same box, 1e6 points (gamma 10x denser): a GPU needs about a million
+# independent points in one call to fill it, where two CPU cores are full at 1e4.
+GPU_MAP_SHAPE = (50, 100, 200)
+
+
+def on_accelerator():
+    """Whether JAX's default backend is a GPU (or another accelerator), not the CPU."""
+    return jax.default_backend() != "cpu"
+
+
+def map_shape(quick=False):
+    """The W2 map's shape for this platform (`--quick`: the smoke size everywhere)."""
+    if quick:
+        return MAP_QUICK_SHAPE
+    return GPU_MAP_SHAPE if on_accelerator() else MAP_SHAPE
+
+
+def batch_size(cpu, gpu, quick_size=None, quick=False):
+    """A workload's batch: `cpu` points on the CPU, `gpu` on an accelerator, `quick_size` with
+    `--quick`."""
+    if quick and quick_size is not None:
+        return quick_size
+    return gpu if on_accelerator() else cpu
 
 
 def paper_grid():

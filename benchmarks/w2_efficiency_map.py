@@ -19,10 +19,9 @@ from ._compare import compare
 from ._harness import compile_jit, peak_flops, target, time_warm
 from ._problems import (
     CONFIG,
-    MAP_QUICK_SHAPE,
-    MAP_SHAPE,
     efficiency_map,
     map_hard_points,
+    map_shape,
     nondimensional_as_series,
     nondimensional_model,
     solve_batch,
@@ -35,7 +34,7 @@ DIFFRAX_BATCH = 1944  # the W1 grid's size: naive diffrax compiles once for both
 
 
 def run(ctx, diffrax_batch=None):
-    shape = MAP_QUICK_SHAPE if ctx.quick else MAP_SHAPE
+    shape = map_shape(ctx.quick)
     fields = efficiency_map(shape)
     n = len(fields["weis_fogh"])
     ctx.log(f"W2: engine on the efficiency map, {n} points: compiling ...")

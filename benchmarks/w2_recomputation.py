@@ -43,10 +43,11 @@ import springwing_jax as sw
 from springwing_jax import _integrate, _steady
 
 from ._harness import target
-from ._problems import CONFIG, efficiency_map, nondimensional_model
+from ._problems import CONFIG, efficiency_map, nondimensional_model, on_accelerator
 
 NAME = "W2R"
 SHAPE = (20, 50, 20)  # 20,000 points of the W2 box
+GPU_SHAPE = (50, 100, 20)
 QUICK_SHAPE = (8, 8, 8)
 ROUNDS = 7
 MOF_FLAG = "--xla_backend_extra_options=xla_cpu_use_multi_output_fusion"
@@ -153,7 +154,8 @@ def _residual_flops(model, n):
 
 
 def _model(quick):
-    return nondimensional_model(efficiency_map(QUICK_SHAPE if quick else SHAPE))
+    shape = QUICK_SHAPE if quick else (GPU_SHAPE if on_accelerator() else SHAPE)
+    return nondimensional_model(efficiency_map(shape))
 
 
 def _time_rounds(compiled, model, rounds):

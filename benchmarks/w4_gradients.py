@@ -28,6 +28,7 @@ import springwing_jax as sw
 from ._harness import compile_jit, max_or_none, row, target, time_warm
 from ._problems import (
     CONFIG,
+    batch_size,
     efficiency_map,
     nondimensional_model,
     paper_grid,
@@ -38,6 +39,7 @@ from ._problems import (
 
 NAME = "W4"
 BATCH = 4096
+GPU_BATCH = 65536
 QUICK_BATCH = 512  # = the W2 --quick map, so its forward solve is compiled already
 FD_POINTS = 16
 FD_STEP = 1e-5
@@ -137,7 +139,7 @@ def _cold_starts(tmpdir, runs=2):
 
 
 def run(ctx):
-    n = QUICK_BATCH if ctx.quick else BATCH
+    n = batch_size(BATCH, GPU_BATCH, QUICK_BATCH, ctx.quick)
     rng = np.random.default_rng(4)
     fields = efficiency_map()
     nd = nondimensional_model(take(fields, rng.choice(len(fields["weis_fogh"]), n,

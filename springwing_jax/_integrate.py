@@ -12,21 +12,23 @@ method used here.
 The step count is a fixed Python integer, so a jitted solve never recompiles for new parameter
 values. Steps are aligned with the wing's velocity reversals by the shooting section (see
 `_steady.py`), which keeps the non-smooth drag `|v| v` from costing the method its order.
+
+XLA:CPU computes every carried state of the scan in its own loop fusion, and each fusion repeats
+the stage chain it depends on (about 3x the flops as written for four states). Carrying the
+states as complex pairs, unrolling two steps, an optimisation barrier per step and XLA's
+multi-output fusion were measured against this form and none was faster (`benchmarks/README.md`,
+W2R): the repeated arithmetic is vectorised and costs little time; the forward-mode tangents
+were the expensive case (`_steady._start_jacobian`).
 """
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-# Butcher tableaux (a, b, c) as nested tuples of Python floats: static, hashable.
-RK4 = (
-    ((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)),
-    (1 / 6, 1 / 3, 1 / 3, 1 / 6),
-    (0.0, 0.5, 0.5, 1.0),
-)
 
 def tableau_from_diffrax(solver_cls):
-    """The explicit Butcher tableau of a diffrax Runge-Kutta solver class, in our format.
+    """The explicit Butcher tableau of a diffrax Runge-Kutta solver class as `(a, b, c)`:
+    nested tuples of Python floats (static, hashable).
 
     Trailing stages that only serve diffrax's error estimate or FSAL (zero weight in the
     solution) are dropped, since the fixed-step solution never needs them.
