@@ -120,12 +120,17 @@ def test_dataset_is_sweep_shaped(analysed):
     ds = analysed[2]
     assert ds["gain"].dims == ("motor_amplitude", "frequency")
     assert ds.attrs["model"] == "series" and ds.attrs["form"] == "dimensional"
-    point = sw.observables(sw.PointResult, sw.SeriesSpringWing)
+    point = {n: o for n, o in sw.observables(sw.PointResult, sw.SeriesSpringWing).items()
+             if o.sweep}
+    measured = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh",
+                "reduced_stiffness", "forcing_amplitude", "work_aero", "work_structural",
+                "work_motor_net", "work_motor_positive", "energy_residual")
+    for name in measured:
+        assert ds[name].attrs["units"] == point[name].unit, name
+    not_measured = json.loads(ds.attrs["not_measured"])
+    assert {"converged", "residual", "iterations"} <= set(not_measured)
     for name, obs in point.items():
-        if not obs.sweep:
-            continue
-        if name not in ("converged", "residual", "iterations"):
-            assert ds[name].attrs["units"] == obs.unit, name
+        assert (name in ds) != (name in not_measured), name
         assert ds["simulated_" + name].attrs["units"] == obs.unit, name
     assert sorted(ds.motor_amplitude.values) == [20.0, 30.0, 45.0]
     assert int((ds.periods > 0).sum()) == len(TRIALS) == ds.attrs["trials"]

@@ -18,7 +18,12 @@ from .._observable import observables
 from .._parameters import UNITS
 from .._steady import SolverConfig
 from ._analyse import ProcessingOptions, TrialAnalysis
-from ._record import SIMULATED_PREFIX, measured_observables, simulated_observables
+from ._record import (
+    SIMULATED_PREFIX,
+    measured_observables,
+    simulated_observables,
+    unmeasured_observables,
+)
 from ._simulate import simulate_drives
 
 RIG_FIELDS = ("inertia", "stiffness", "drag", "loss")
@@ -116,5 +121,6 @@ def trials_dataset(analyses, rig, *, options=ProcessingOptions(), config=SolverC
                               ("steps", "rtol", "atol", "max_iterations", "residual_tol")}),
         "springwing_jax_version": __version__,
         "dimensions": "nominal drive of each trial; cells without a trial are NaN",
+        "not_measured": json.dumps(unmeasured_observables()),
     })
     return ds

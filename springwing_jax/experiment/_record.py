@@ -2,16 +2,17 @@
 
 A measured trial and a simulated operating point are the same kind of record: the observables of
 `PointResult` (names, units and descriptions from its field metadata, as `springwing sweep`
-writes them), less the diagnostics of the steady-state solve that a measurement does not have
-(docs/model.md §4).
+writes them; docs/model.md §4). A trial is measured for those that `TrialAnalysis` has a field
+of the same name for; the others (the steady-state solver's diagnostics, properties of the
+simulated orbit) appear only as the engine's values, `simulated_<name>`.
 """
+
+import dataclasses
 
 from .._observable import observables
 from .._point import PointResult
 from ..models import SeriesSpringWing
-
-SOLVE_DIAGNOSTICS = frozenset({"converged", "residual", "iterations"})
-"""Observables of a simulated point that describe the solver, not the motion."""
+from ._analyse import TrialAnalysis
 
 SIMULATED_PREFIX = "simulated_"
 """Prefix of the engine's values at a trial's fitted drive in an analysed Dataset."""
@@ -23,5 +24,11 @@ def simulated_observables():
 
 
 def measured_observables():
-    """The observables a trial is measured for: those of a simulated point less the solver's."""
-    return {n: o for n, o in simulated_observables().items() if n not in SOLVE_DIAGNOSTICS}
+    """The observables of a simulated point that a trial is measured for."""
+    fields = {f.name for f in dataclasses.fields(TrialAnalysis)}
+    return {n: o for n, o in simulated_observables().items() if n in fields}
+
+
+def unmeasured_observables():
+    """The names of a simulated point's observables that a trial is not measured for."""
+    return [n for n in simulated_observables() if n not in measured_observables()]
