@@ -167,7 +167,8 @@ def _git_commit():
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                                cwd=root, check=True, capture_output=True, text=True).stdout
     except (OSError, subprocess.CalledProcessError):
-        return None
+        # Not a checkout (an exported copy of one): the id it was exported from, if given.
+        return os.environ.get("SPRINGWING_BENCHMARK_COMMIT")
     return head + ("+dirty" if dirty.strip() else "")
 
 
