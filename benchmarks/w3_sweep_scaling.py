@@ -1,38 +1,55 @@
-"""W3: end-to-end throughput and peak memory of `springwing sweep FILE --out X.zarr`.
+"""W3: `springwing sweep FILE --out X.zarr` end to end, as a ratio of the in-process rate.
 
-Non-dimensional series grids of 1e2 ... 1e6 points (`N` x `K_hat` x `gamma`, over the W2 box)
-are written to temporary TOML files and run as subprocesses with the default chunk size. Each
-subprocess is started by a small Python wrapper that reports `getrusage(RUSAGE_CHILDREN)`
-(the sweep process's own peak RSS, exact), and the benchmark also polls the process tree's RSS
-with psutil. The compilation cache is a temporary folder (`SPRINGWING_CACHE_DIR`): the first,
-smallest sweep compiles into it (reported as the cold run), and every size is then timed with the
-cache warm, as a user's second sweep would run.
+For each grid (non-dimensional series `N x K_hat x gamma` over the W2 box, and dimensional series
+`I x k x motor amplitude x frequency` over the W1 box), the benchmark first times the chunk
+function in its own process (`jit(vmap(solve_point))` on `chunk_size` points, warm, median of
+the repeats: the in-process rate), then runs the real CLI as a subprocess, and reports
 
-If the non-dimensional sweep fails (an earlier version could not write a non-dimensional grid:
-its output variables `weis_fogh` and `reduced_stiffness` collided with the grid's coordinates of
-the same names), the failure is recorded and the scaling is measured on dimensional series grids
-of the same sizes instead (the W1 box: inertia x stiffness x motor amplitude x frequency), which
-run the same chunked `jit(vmap(solve_point))` path.
+- the end-to-end rate `points / wall` (interpreter start, imports, loading the exported
+  function and its compilation, every chunk, the final Dataset) over the in-process rate;
+- the same with the start-up apart: the rate between the first and the last chunk stored
+  (from the CLI's summary line), over the in-process rate;
+- the start-up itself (to the first chunk stored) and the finishing after the last chunk;
+- the sweep process's peak RSS (`getrusage(RUSAGE_CHILDREN)` of a small wrapper, exact).
 
-Targets: 1e6 points end to end in < 60 s; peak memory < 2 GiB and flat in the grid size.
+The in-process rate is measured right before each subprocess, in the same run, so the ratio
+holds on a shared, noisy machine where absolute rates do not. The compilation cache is a
+temporary folder: the smallest sweep fills it (the cold run), then every size runs warm.
+
+`SPRINGWING_W3_LARGE=1` adds a 1e7-point non-dimensional sweep and a memory-only check at 1e8
+points, which runs the real CLI, work store and block-by-block final Zarr store but with the
+solver replaced by a stand-in that returns at once (1e8 real points take hours on 2 cores):
+peak memory must stay flat in the grid size because nothing grid-sized is ever held in memory.
+
+Targets: end to end >= 80% of the in-process rate at 1e5 and 1e6 points (start-up apart at
+1e5, included at 1e6); peak RSS flat (<= 1.25x from the smallest to the largest sweep).
 """
 
 import json
 import os
+import re
+import shutil
+import statistics
 import subprocess
 import sys
 import textwrap
 import threading
 import time
+import tomllib
 from pathlib import Path
 
-from ._harness import target
+import jax
+
+from ._harness import row, target
 
 NAME = "W3"
-SIZES = {100: (5, 5, 4), 1_000: (10, 10, 10), 10_000: (25, 20, 20), 100_000: (50, 100, 20),
-         1_000_000: (100, 100, 100)}
+SIZES = {100: (5, 5, 4), 1_000: (10, 10, 10), 100_000: (50, 100, 20),
+         1_000_000: (100, 100, 100), 10_000_000: (250, 200, 200),
+         100_000_000: (500, 500, 400)}
+DIMENSIONAL_SIZES = {100: (1, 1, 10, 10), 1_000: (1, 10, 10, 10),
+                     100_000: (10, 10, 10, 100), 1_000_000: (10, 10, 100, 100)}
 QUICK_SIZES = (100, 1_000)
-WORKERS_SIZE = 100_000
+RATIO_SIZES = (100_000, 1_000_000)
 QUICK_CHUNK = 512
 
 _WRAPPER = textwrap.dedent("""
@@ -42,12 +59,30 @@ _WRAPPER = textwrap.dedent("""
     wall = time.perf_counter() - t0
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(json.dumps(dict(rc=p.returncode, wall_s=wall, maxrss_kib=r.ru_maxrss,
-                          cpu_s=r.ru_utime + r.ru_stime, stderr=p.stderr[-2000:])))
+                          cpu_s=r.ru_utime + r.ru_stime, stderr=p.stderr[-4000:])))
 """)
 
+# The CLI with the solver replaced by a stand-in (memory-only check): same store, same final
+# Dataset, same number and size of chunks; the values are the chunk's first parameter.
+_STANDIN = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from springwing_jax.sweep import _chunks
 
-DIMENSIONAL_SIZES = {100: (1, 1, 10, 10), 1_000: (1, 10, 10, 10), 10_000: (10, 10, 10, 10),
-                     100_000: (10, 10, 10, 100), 1_000_000: (10, 10, 100, 100)}
+    def standin(analysis, model, form, solver_items, chunk_size):
+        names = _chunks.variables(analysis, model, form)
+        def run(values):
+            x = next(iter(values.values()))
+            return {n: np.asarray(x, dtype=o.dtype) for n, o in names.items()}
+        return run
+
+    _chunks.compiled_chunk = standin
+    from springwing_jax.cli import main
+    main(sys.argv[1:])
+""")
+
+_SUMMARY = re.compile(r"wall time ([\d.]+) s \(first chunk stored after ([\d.]+) s, "
+                      r"all after ([\d.]+) s\)")
 
 
 class SweepFailed(RuntimeError):
@@ -117,9 +152,10 @@ def _poll_rss(pid, stop, out):
     out["psutil_peak_rss_bytes"] = peak
 
 
-def run_sweep_cli(toml_path, out_path, cache_dir, extra=()):
+def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False):
     env = dict(os.environ, SPRINGWING_CACHE_DIR=str(cache_dir))
-    cmd = [sys.executable, "-c", _WRAPPER, *_springwing(), "sweep", str(toml_path),
+    cli = [sys.executable, "-c", _STANDIN] if standin else _springwing()
+    cmd = [sys.executable, "-c", _WRAPPER, *cli, "sweep", str(toml_path),
            "--out", str(out_path), "--overwrite", "--no-progress", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
@@ -136,96 +172,116 @@ def run_sweep_cli(toml_path, out_path, cache_dir, extra=()):
         raise SweepFailed(f"springwing sweep failed (rc {res['rc']}): {res['stderr']}")
     res.update(polled)
     res["peak_rss_mib"] = res["maxrss_kib"] / 1024
+    m = _SUMMARY.search(res["stderr"])
+    if m:
+        cli_wall, first, last = map(float, m.groups())
+        res.update(cli_wall_s=cli_wall, startup_s=res["wall_s"] - cli_wall + first,
+                   chunks_s=last - first, finish_s=cli_wall - last)
     return res
 
 
+def in_process_rate(text, repeats):
+    """Warm points/s of the chunk function `jit(vmap(solve_point))` in this process."""
+    from springwing_jax.sweep import _chunks, parse_sweep
+
+    spec = parse_sweep(tomllib.loads(text))
+    fn = _chunks.chunk_solver(spec.model, spec.form, tuple(sorted(spec.solver.items())))
+    values = [_chunks.chunk_values(spec, i * spec.chunk_size, spec.chunk_size)[0]
+              for i in range(repeats + 1)]
+    jax.block_until_ready(fn(values[0]))
+    times = []
+    for v in values[1:]:
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(v))
+        times.append(time.perf_counter() - t0)
+    return spec.chunk_size / statistics.median(times)
+
+
 def run(ctx):
-    sizes = QUICK_SIZES if ctx.quick else tuple(SIZES)
-    chunk = QUICK_CHUNK if ctx.quick else None
+    quick = ctx.quick
+    large = os.environ.get("SPRINGWING_W3_LARGE") == "1" and not quick
+    chunk = QUICK_CHUNK if quick else None
     work = Path(ctx.tmpdir) / "w3"
     work.mkdir(parents=True, exist_ok=True)
     cache = work / "cache"
     runs = []
 
-    form = "nondimensional"
-    failure = None
-
-    def one(n, label, extra=()):
+    def one(n, form, label, standin=False):
+        text = sweep_toml(n, form, chunk)
         toml = work / f"grid_{form}_{n}.toml"
-        toml.write_text(sweep_toml(n, form, chunk))
-        ctx.log(f"W3: springwing sweep{''.join(' ' + e for e in extra)}, {n:,} {form} points "
-                f"({label} cache) ...")
-        res = run_sweep_cli(toml, work / f"out_{n}.zarr", cache, extra)
-        res.update(points=n, form=form, cache=label, points_per_s=n / res["wall_s"],
-                   options=" ".join(extra),
+        toml.write_text(text)
+        rate = None if standin else in_process_rate(text, max(2, ctx.repeats))
+        what = "memory-only (stand-in solver)" if standin else f"{label} cache"
+        ctx.log(f"W3: springwing sweep, {n:,} {form} points ({what}) ...")
+        out = work / f"out_{form}_{n}.zarr"
+        res = run_sweep_cli(toml, out, cache, standin=standin)
+        for p in work.glob(f"out_{form}_{n}.zarr*"):  # keep the disk use bounded
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink()
+        res.update(points=n, form=form, cache=label, standin=standin,
+                   points_per_s=n / res["wall_s"], in_process_points_per_s=rate,
                    stderr=res["stderr"].strip().splitlines()[-1:])
-        ctx.log(f"W3:   {res['wall_s']:.1f} s, {res['points_per_s']:,.0f} points/s, "
-                f"peak RSS {res['peak_rss_mib']:.0f} MiB")
+        if rate and "chunks_s" in res:
+            res["ratio_end_to_end"] = res["points_per_s"] / rate
+            steady = n - _chunk_size(text)
+            res["ratio_startup_apart"] = (steady / res["chunks_s"] / rate
+                                          if steady > 0 and res["chunks_s"] > 0 else None)
+        ctx.log(f"W3:   {res['wall_s']:.1f} s, {res['points_per_s']:,.0f} points/s"
+                + (f" = {res['ratio_end_to_end']:.2f} x in-process {rate:,.0f}"
+                   if res.get("ratio_end_to_end") else "")
+                + (f", start-up apart {res['ratio_startup_apart']:.2f} x"
+                   if res.get("ratio_startup_apart") else "")
+                + f", start-up {res.get('startup_s', float('nan')):.1f} s, "
+                  f"peak RSS {res['peak_rss_mib']:.0f} MiB")
         runs.append(res)
         return res
 
-    try:
-        one(sizes[0], "cold")
-    except SweepFailed as err:
-        failure = str(err)
-        ctx.log("W3: the non-dimensional sweep FAILED; measuring dimensional grids instead")
-        form = "dimensional"
-        one(sizes[0], "cold")
-    # (--quick: the cold run is the smallest size's, so only the larger one is repeated warm.)
-    for n in sizes[1:] if ctx.quick else sizes:
-        one(n, "warm")
-        for p in work.glob(f"out_{n}.zarr*"):  # keep the disk use bounded
-            _rmtree(p)
-    if not ctx.quick:
-        # Both cores: the dask backend with two worker processes (each compiles for itself:
-        # the CLI's persistent cache setting is not passed to the workers).
-        one(WORKERS_SIZE, "warm", ("--workers", "2"))
-        for p in work.glob(f"out_{WORKERS_SIZE}.zarr*"):
-            _rmtree(p)
-    warm = [r for r in runs if r["cache"] == "warm" and not r["options"]]
-    rows = []
-    from ._harness import row
+    sizes = QUICK_SIZES[1:] if quick else RATIO_SIZES
+    for form in ("nondimensional", "dimensional"):
+        one(100, form, "cold")
+        for n in sizes:
+            one(n, form, "warm")
+    if large:
+        one(10_000_000, "nondimensional", "warm")
+        one(100_000_000, "nondimensional", "warm", standin=True)
 
+    rows, targets = [], []
     for r in runs:
-        opts = f" {r['options']}" if r["options"] else ""
-        rss = r["peak_rss_mib"] if not opts else r.get("psutil_peak_rss_bytes", 0) / 2**20
-        rows.append(row(NAME, f"springwing sweep{opts}, {r['points']:,} {r['form']} points "
-                              f"({r['cache']} cache)",
-                        points=r["points"], seconds=r["wall_s"],
-                        note=f"peak RSS {rss:.0f} MiB" + (" (all processes)" if opts else ""),
-                        peak_rss_mib=r["peak_rss_mib"],
-                        psutil_peak_rss_mib=r.get("psutil_peak_rss_bytes", 0) / 2**20,
-                        cores_busy=r["cpu_s"] / r["wall_s"]))
-    # Marginal throughput between the two largest runs: the cost of the points themselves.
-    if len(warm) >= 2:
-        a, b = warm[-2], warm[-1]
-        marginal = (b["points"] - a["points"]) / (b["wall_s"] - a["wall_s"])
-    else:
-        marginal = None
-    peaks = [r["peak_rss_mib"] for r in warm]
-    biggest = warm[-1]
+        note = f"peak RSS {r['peak_rss_mib']:.0f} MiB"
+        if r.get("ratio_end_to_end"):
+            rate = r["in_process_points_per_s"]
+            note += (f"; {r['ratio_end_to_end']:.2f}x in-process ({rate:,.0f} points/s), "
+                     f"start-up apart {r['ratio_startup_apart']:.2f}x; start-up "
+                     f"{r['startup_s']:.1f} s, finishing {r['finish_s']:.1f} s")
+        label = "memory only, stand-in solver" if r["standin"] else f"{r['cache']} cache"
+        rows.append(row(NAME, f"springwing sweep, {r['points']:,} {r['form']} points ({label})",
+                        points=r["points"], seconds=r["wall_s"], note=note,
+                        peak_rss_mib=r["peak_rss_mib"], cores_busy=r["cpu_s"] / r["wall_s"],
+                        ratio_end_to_end=r.get("ratio_end_to_end"),
+                        ratio_startup_apart=r.get("ratio_startup_apart"),
+                        startup_s=r.get("startup_s"), finish_s=r.get("finish_s")))
+    if not quick:
+        for r in runs:
+            if r["points"] == 100_000:
+                targets.append(target(
+                    f"W3 1e5 {r['form']} end to end / in-process, start-up apart", ">= 0.80",
+                    r["ratio_startup_apart"], r["ratio_startup_apart"] >= 0.8))
+            if r["points"] == 1_000_000:
+                targets.append(target(
+                    f"W3 1e6 {r['form']} end to end / in-process, start-up included", ">= 0.80",
+                    r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8))
+    real = [r for r in runs if r["cache"] == "warm" and not r["standin"]]
+    peaks = [r["peak_rss_mib"] for r in runs if r["cache"] == "warm"]
     flat = max(peaks) / min(peaks) if peaks else None
-    targets = []
-    if not ctx.quick:
-        targets = [
-            target("W3 1e6-point sweep end to end (s)", "< 60", biggest["wall_s"],
-                   biggest["points"] == 1_000_000 and biggest["wall_s"] < 60),
-            target("W3 peak RSS (MiB), largest sweep", "< 2048", max(peaks), max(peaks) < 2048),
-            target("W3 peak RSS flat in grid size (max/min over 1e2..1e6)", "flat (<= 1.25)",
-                   flat, flat <= 1.25),
-        ]
-    if failure:
-        targets.insert(0, target("W3 `springwing sweep` of a non-dimensional grid runs", "runs",
-                                 "fails", False, failure.strip().splitlines()[-1][:300]))
-    details = dict(runs=runs, marginal_points_per_s=marginal, chunk_size=chunk or "default",
-                   peak_rss_ratio_max_min=flat, form=form, nondimensional_failure=failure)
+    if not quick:
+        span = f"{min(r['points'] for r in real):,}..{max(r['points'] for r in runs):,}"
+        targets.append(target(f"W3 peak RSS flat in grid size (max/min over {span} points)",
+                              "<= 1.25", flat, flat <= 1.25))
+    details = dict(runs=runs, chunk_size=chunk or "default", peak_rss_ratio_max_min=flat,
+                   large=large)
     return dict(rows=rows, details=details, targets=targets)
 
 
-def _rmtree(p):
-    import shutil
+def _chunk_size(text):
+    from springwing_jax.sweep import parse_sweep
 
-    if p.is_dir():
-        shutil.rmtree(p, ignore_errors=True)
-    else:
-        p.unlink(missing_ok=True)
+    return parse_sweep(tomllib.loads(text)).chunk_size

@@ -404,7 +404,7 @@ MALFORMED = [
     ("unknown-output-key", sweep_toml(output=['format = "zarr"']), ["output.format", "unknown"]),
     ("too-many-points", sweep_toml({"motor_amplitude": "{ linspace = [10, 80, 100000] }",
                                     "frequency": "{ linspace = [0.5, 4, 100000] }"}),
-     ["grid:", "limit"]),
+     ["grid.frequency", "limit"]),
     ("invalid-toml", sweep_toml().replace("[grid]", "[grid"), ["{file}", "invalid TOML"]),
     ("missing-file", None, ["{file}", "no such sweep file"]),
     pytest.param(

@@ -51,9 +51,27 @@ def chunk_solver(model, form, solver_items):
     return run
 
 
-def _solver(spec):
-    return compiled_chunk(spec.analysis, spec.model, spec.form,
-                          tuple(sorted(spec.solver.items())), spec.chunk_size)
+def _solver(spec, exported=True):
+    key = (spec.analysis, spec.model, spec.form, tuple(sorted(spec.solver.items())),
+           spec.chunk_size)
+    return compiled_chunk(*key) if exported else traced_chunk(*key)
+
+
+@functools.cache
+def traced_chunk(analysis, model, form, solver_items, chunk_size):
+    """`jit` of the chunk function `values -> {variable: array}`, traced in this process."""
+    if analysis == "steady_state":
+        fn = chunk_solver(model, form, solver_items)
+    else:
+        fn = analysis_solver(analysis, model, form, solver_items)
+    names = tuple(variables(analysis, model, form))
+
+    @jax.jit
+    def run(values):
+        result = fn(values)
+        return {n: as_array(getattr(result, n)) for n in names}
+
+    return run
 
 
 @functools.cache
@@ -66,17 +84,8 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     and versions, and a later process only deserialises it. Any problem with the stored file
     falls back to tracing.
     """
-    if analysis == "steady_state":
-        fn = chunk_solver(model, form, solver_items)
-    else:
-        fn = analysis_solver(analysis, model, form, solver_items)
+    run = traced_chunk(analysis, model, form, solver_items, chunk_size)
     names = tuple(variables(analysis, model, form))
-
-    @jax.jit
-    def run(values):
-        result = fn(values)
-        return {n: as_array(getattr(result, n)) for n in names}
-
     cache = jax.config.jax_compilation_cache_dir
     if not cache:
         return run
@@ -134,5 +143,10 @@ def collect(spec, handle):
 
 
 def solve_chunk(spec, start):
-    """Solve the chunk at `start` in this process (what a dask worker runs)."""
-    return collect(spec, dispatch(spec, start))
+    """Solve the chunk at `start` in this process (what a dask worker runs).
+
+    Workers trace the function themselves (once per worker process) rather than load the
+    exported one: a worker lives for many chunks, and a dask worker computing the exported
+    program was measured to differ from the client's in the last bits of some values."""
+    values, valid = chunk_values(spec, start, spec.chunk_size)
+    return collect(spec, (_solver(spec, exported=False)(values), valid))

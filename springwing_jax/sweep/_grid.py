@@ -41,6 +41,7 @@ SOLVER_KEYS = {f.name: type(f.default) for f in dataclasses.fields(SolverConfig)
 OUTPUT_KEYS = {"chunk_size": int}
 DEFAULT_CHUNK = 8192
 MAX_POINTS = 10**9
+MAX_AXIS = 10**7  # values per dimension: each dimension's coordinates are held in memory
 
 
 class SweepError(ValueError):
@@ -99,13 +100,22 @@ def _count(key, value):
     return value
 
 
-def _axis(key, value):
-    """One grid value -> (array, is_dimension)."""
+def _within(key, n, budget):
+    if n > MAX_AXIS:
+        raise SweepError(f"{key}: {n} values is more than the limit of {MAX_AXIS} per dimension")
+    if n > budget:
+        raise SweepError(f"{key}: takes the grid past the limit of {MAX_POINTS} points")
+    return n
+
+
+def _axis(key, value, budget=MAX_POINTS):
+    """One grid value -> (array, is_dimension); `budget`: the most points it may have."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return np.array([_number(key, value)]), False
     if isinstance(value, list):
         if not value:
             raise SweepError(f"{key}: empty list")
+        _within(key, len(value), budget)
         return np.array([_number(f"{key}[{i}]", v) for i, v in enumerate(value)]), True
     if isinstance(value, dict):
         if len(value) != 1:
@@ -120,15 +130,16 @@ def _axis(key, value):
             raise SweepError(f"{key}.{kind}: expected a list of 3 numbers, got {args!r}")
         if kind == "arange":
             start, stop, step = (_number(f"{key}.arange", a) for a in args)
-            if step == 0 or (stop - start) / step < 0:
+            span = (stop - start) / step if step != 0 else -1.0
+            if not span >= 0:
                 raise SweepError(f"{key}.arange: step {step} does not lead from {start} to {stop}")
-            n = math.floor((stop - start) / step + 1e-9) + 1
-            if n > MAX_POINTS:
-                raise SweepError(f"{key}.arange: {n} points is too many")
+            if not span < MAX_POINTS:  # also an overflow to inf
+                raise SweepError(f"{key}.arange: more than {MAX_POINTS} points")
+            n = _within(key, math.floor(span + 1e-9) + 1, budget)
             # Rounded to 12 significant digits: 0.5 + 17 * 0.2 is 3.9, not 3.9000000000000004.
             return np.array([float(f"{v:.12g}") for v in start + step * np.arange(n)]), True
         a, b = _number(f"{key}.{kind}", args[0]), _number(f"{key}.{kind}", args[1])
-        n = _count(f"{key}.{kind}", args[2])
+        n = _within(key, _count(f"{key}.{kind}", args[2]), budget)
         if kind == "geomspace":
             if a <= 0 or b <= 0:
                 raise SweepError(f"{key}.geomspace: bounds must be positive, got {a}, {b}")
@@ -209,8 +220,10 @@ def parse_sweep(data, source=""):
                 f"grid.{key}: missing (a {form} {model} sweep needs {', '.join(names)})"
             )
     axes, scalars = {}, {}
+    budget = MAX_POINTS
     for key, value in grid.items():
-        arr, is_dim = _axis(f"grid.{key}", value)
+        arr, is_dim = _axis(f"grid.{key}", value, budget)
+        budget //= len(arr)
         _check_values(key, arr)
         if is_dim:
             axes[key] = arr

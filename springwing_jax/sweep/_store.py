@@ -24,6 +24,7 @@ The lock is released by the kernel when the process ends, however it ends, so a 
 leaves no stale lock; a second sweep writing to the same output fails at once.
 """
 
+import bisect
 import errno
 import fcntl
 import json
@@ -597,7 +598,8 @@ class FinalZarr:
                        for d, i in enumerate(corner))
             start, stop = _block_range(spec, [(x.start, x.stop) for x in sl])
             self.blocks.append((sl, start, stop))
-        self.pending = list(range(len(self.blocks)))
+        self.starts = [start for _, start, _ in self.blocks]
+        self.pending = set(range(len(self.blocks)))
         self.done = set()
         self.group = None
 
@@ -620,15 +622,17 @@ class FinalZarr:
         return all(i in self.done for i in range(start // c, (stop - 1) // c + 1))
 
     def chunk_done(self, *indices):
+        """Note stored chunks; write the blocks they complete."""
         self.done.update(indices)
-        still = []
-        for b in self.pending:
-            sl, start, stop = self.blocks[b]
-            if self._covered(start, stop):
-                self._write(sl, start, stop)
-            else:
-                still.append(b)
-        self.pending = still
+        c = self.store.spec.chunk_size
+        for index in sorted(indices):
+            lo, hi = index * c, min((index + 1) * c, self.store.spec.size)
+            first = bisect.bisect_right(self.starts, lo) - 1
+            for b in range(first, bisect.bisect_left(self.starts, hi)):
+                sl, start, stop = self.blocks[b]
+                if b in self.pending and self._covered(start, stop):
+                    self._write(sl, start, stop)
+                    self.pending.discard(b)
 
     def _write(self, sl, start, stop):
         shape = tuple(x.stop - x.start for x in sl)
