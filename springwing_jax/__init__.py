@@ -18,6 +18,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from . import closed_forms as closed_forms  # noqa: E402
+from . import dynamics as dynamics  # noqa: E402
 from . import physics as physics  # noqa: E402
 from ._observable import Observable as Observable  # noqa: E402
 from ._observable import observables as observables  # noqa: E402
@@ -42,6 +43,19 @@ from ._steady import SolverConfig as SolverConfig  # noqa: E402
 from ._steady import Status as Status  # noqa: E402
 from ._steady import SteadyState as SteadyState  # noqa: E402
 from ._steady import steady_state as steady_state  # noqa: E402
+from .dynamics import AmplitudeStep as AmplitudeStep  # noqa: E402
+from .dynamics import Constant as Constant  # noqa: E402
+from .dynamics import FrequencyStep as FrequencyStep  # noqa: E402
+from .dynamics import LinearRamp as LinearRamp  # noqa: E402
+from .dynamics import StepResponse as StepResponse  # noqa: E402
+from .dynamics import Transient as Transient  # noqa: E402
+from .dynamics import TransientConfig as TransientConfig  # noqa: E402
+from .dynamics import floquet_multipliers as floquet_multipliers  # noqa: E402
+from .dynamics import simulate as simulate  # noqa: E402
+from .dynamics import step_response as step_response  # noqa: E402
+from .dynamics import step_response_jit as step_response_jit  # noqa: E402
+from .dynamics import transient as transient  # noqa: E402
+from .dynamics import transient_jit as transient_jit  # noqa: E402
 from .models import AbstractSpringWing as AbstractSpringWing  # noqa: E402
 from .models import NondimensionalParallel as NondimensionalParallel  # noqa: E402
 from .models import NondimensionalSeries as NondimensionalSeries  # noqa: E402

@@ -47,6 +47,10 @@ class Status(eqx.Enumeration):
     non_finite = (
         "non-finite values in the steady-state solve (parameters far outside the tested ranges?)"
     )
+    unstable = (
+        "the periodic orbit is not stable: a Floquet multiplier has modulus >= 1 (not an "
+        "attracting steady state)"
+    )
 
 
 def status_message(code):

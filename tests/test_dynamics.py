@@ -52,6 +52,19 @@ def test_transient_from_rest_converges_onto_the_steady_state():
     assert err_amp[-1] < 1e-8
     assert abs(phase[-1] - float(exact.phase)) < 1e-8
     assert abs(work[-1] / float(exact.work_motor_net) - 1) < 1e-8
+    # ... at the rate the Floquet multipliers give: the distance of the state at each period
+    # boundary to the exact orbit's state at drive phase 0, fitted while it is in the linear
+    # regime and above the integration noise (1e-8 < d < 1e-3). The multipliers here are a
+    # complex pair, whose rotation modulates the decay within a few periods: 5%.
+    _, y_star, _ = dy.steady_start(_wing())
+    w = 2 * np.pi * WING["frequency"]
+    state = np.stack([np.asarray(run.wing_angle), np.asarray(run.wing_velocity) / w], 1) / AMP0
+    d = np.linalg.norm(state - np.asarray(y_star), axis=1)
+    k = np.arange(PERIODS + 1)
+    window = (d > 1e-8) & (d < 1e-3)
+    assert window.sum() >= 8
+    rate = np.exp(np.polyfit(k[window], np.log(d[window]), 1)[0])
+    assert abs(rate / float(exact.floquet_modulus) - 1) < 0.05
 
 
 def test_energy_balance_of_the_transient():

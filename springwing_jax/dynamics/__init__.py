@@ -3,9 +3,11 @@
 The steady-state engine gives each periodic orbit exactly; this package asks what happens
 around it: how a wing gets onto its orbit from rest or after a change of drive
 (`simulate`, `transient`), how many wingbeats it needs to follow a step in the drive
-(`step_response`).
+(`step_response`), and how stable the orbit is (`floquet_multipliers`; the largest modulus
+is `PointResult.floquet_modulus`).
 """
 
+from .._floquet import floquet_multipliers as floquet_multipliers
 from ._drives import AbstractDrive as AbstractDrive
 from ._drives import AmplitudeStep as AmplitudeStep
 from ._drives import Constant as Constant
