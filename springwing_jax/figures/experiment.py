@@ -1,7 +1,8 @@
 """Figures of the paper's nine experimental systems (Lynch et al. 2021, Figs. expResultsPlots,
 comparison, dyn_eff_experiment, qfactor): gain and efficiency maps over motor amplitude x
 frequency, resonance against natural frequency, and the quality factor and reduced stiffness
-at resonance against the Weis-Fogh number."""
+at resonance against the Weis-Fogh number. Systems and grids: docs/model.md §1.5; resonance and
+Q: §4.4; the paper's Q fit: §6.3."""
 
 import numpy as np
 import xarray as xr

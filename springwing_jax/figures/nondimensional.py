@@ -1,6 +1,7 @@
 """Figures of the non-dimensional analysis (Lynch et al. 2021, Figs. spring_wing_intro b,
 structure_dyneff a-b, DynEff a-c): the Weis-Fogh torque diagram, parallel and series dynamic
-efficiency over `(N, K_hat)` and along the undamped resonance curve."""
+efficiency over `(N, K_hat)` and along the undamped resonance curve. Closed forms:
+docs/model.md §6.1-§6.2; minimum-gradient curves: §6.5."""
 
 import numpy as np
 import xarray as xr

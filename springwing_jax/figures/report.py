@@ -365,8 +365,10 @@ def _insect_entries(ds, q_ds):
             q_pap, dict(q=q_eng, by_loss=by_loss), q_eng - q_pap,
             "agrees" if abs(q_eng - q_pap) < 0.1 else "differs",
             f"Engine: its own fit at gamma = {ref:g} evaluated at N = {n:g}; paper: its text "
-            f"(its formula gives {QUALITY_FIT_C1 * n + QUALITY_FIT_C2:.3f}). The difference "
-            "is mostly the fits' intercepts. Criterion: within 0.1.",
+            f"(its formula gives {QUALITY_FIT_C1 * n + QUALITY_FIT_C2:.3f}); against the "
+            f"formula, {(fits[ref]['slope'] - QUALITY_FIT_C1) * n:+.3f} comes from the slopes "
+            f"and {fits[ref]['intercept'] - QUALITY_FIT_C2:+.3f} from the intercepts. "
+            "Criterion: within 0.1.",
             "the q_fit points"))
     return entries, out
 

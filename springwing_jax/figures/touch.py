@@ -11,7 +11,9 @@ height ~ `|K_hat - K*|`, so its work, and `1 - eta`, grow as `|K_hat - K*|^3`: f
 look like a band on a coarse grid, but a touch point.
 
 `K*` is found by bisection on the sign of `s`, from a scan of the steady-state time series
-(`point_timeseries`, cubic Hermite interpolation of the wing angle at `tau = pi/2`).
+(`point_timeseries`, cubic Hermite interpolation of the wing angle at `tau = pi/2`). See
+docs/model.md §4.3 (rectified efficiency) and §6.1 (Bennett's curve, the sinusoidal version of
+the same condition).
 """
 
 import numpy as np
