@@ -18,6 +18,7 @@ import springwing_jax as sw  # noqa: F401  (enables float64 before any benchmark
 from ._harness import (
     Context,
     ReferenceCache,
+    device,
     fmt_si,
     load_average,
     machine,
@@ -29,6 +30,9 @@ WORKLOADS = {
     "W2": "w2_efficiency_map",
     "W3": "w3_sweep_scaling",
     "W4": "w4_gradients",
+    "W6": "w6_interactive",
+    "W2R": "w2_recomputation",
+    "W5": "w5_dynamics",
 }
 
 
@@ -129,6 +133,10 @@ def _quick_cache():
 
 def main(argv=None):
     args = _parse(argv)
+    dev = device()
+    if not dev["float64"]:
+        raise SystemExit("benchmarks: float64 is off (jax_enable_x64); every figure here is "
+                         "float64")
     started = time.time()
     cache = _quick_cache() if args.quick and not args.no_compilation_cache else None
     results = dict(
@@ -170,6 +178,9 @@ def main(argv=None):
         print("Targets:")
     print(format_targets(results["targets"], args.quick))
     print()
+    m = results["machine"]
+    print(f"device: {m['device_kind']} ({m['backend']} backend, {m['device_count']} device(s), "
+          f"float64); commit {m.get('commit') or 'unknown'}")
     print(f"machine: {results['machine']['model_name']}, {results['machine']['cpus']} CPUs; "
           f"load average before {results['load_average_before']}, after "
           f"{results['load_average_after']}; wall {results['wall_s']:.0f} s; "
