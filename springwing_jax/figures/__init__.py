@@ -42,8 +42,8 @@ def make_all(out, quick=False, only=None, *, stream=None):
     **Arguments:**
 
     - `out`: output folder (created).
-    - `quick`: small grids (seconds of compute, for tests and a first look); the full run uses
-      the paper's grids.
+    - `quick`: small grids (for tests and a first look: the run is then mostly compilation,
+      and skips the minimum-gradient curves); the full run uses the paper's grids.
     - `only`: an iterable of figure names (`FIGURES`); default all. The report covers what the
       folder holds.
     - `stream`: where progress lines go (default stderr; `False` for none).

@@ -328,6 +328,27 @@ def _series_entries(ds):
         f"{float(ds.curve_loss[-1]):g}); the gap grows with gamma. Verdict on the trend "
         "(increasing in gamma for gamma > 0).",
         f"the same {nc.size} N x {ds.curve_loss.size} gamma points"))
+    if "gradient_reduced_stiffness" in ds:
+        gk = ds.gradient_reduced_stiffness
+        gn = ds.gradient_n.values
+        off = gk.values - np.asarray(bennett_reduced_stiffness(gn))[None, :]
+        conv = ds.gradient_converged.values.astype(bool)
+        per = {f"gamma={g:g}": dict(converged=f"{int(c.sum())}/{c.size}",
+                                    max_abs_offset=float(np.nanmax(np.abs(o)))
+                                    if np.isfinite(o).any() else None)
+               for g, c, o in zip(ds.gradient_loss.values, conv, off)}
+        worst = float(np.nanmax(np.abs(off))) if np.isfinite(off).any() else float("nan")
+        entries.append(_entry(
+            "minimum_gradient", "the curve of minimum |grad eta| against Bennett's curve, "
+            "gamma > 0", "differs from the undamped resonance curve (dashed guides drawn by "
+            "eye, no numbers)", per, dict(max_abs_offset=worst),
+            "agrees" if worst > 0.05 else "differs",
+            "The K_hat minimising |grad eta| over (N, K_hat), from exact second derivatives, "
+            "lies off Bennett's curve as the paper's guides suggest (criterion: off by more "
+            "than 0.05 somewhere). Where no minimum lies inside K_hat in [0.2, 5] the search "
+            "reports no convergence and the curve has a gap.",
+            f"{gn.size} N from {gn[0]:g} to {gn[-1]:g} (geometric) x gamma = "
+            f"{', '.join(f'{v:g}' for v in ds.gradient_loss.values)}"))
     return entries, eta0, dict(loss=[float(v) for v in pos.curve_loss.values],
                                all_decreasing=all_dec, worst_increase=worst_inc)
 
