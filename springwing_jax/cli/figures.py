@@ -14,7 +14,7 @@ def figures(
     out: Annotated[Path, typer.Option("--out", help="Output folder (created).")] = Path(
         "figures"),
     quick: Annotated[bool, typer.Option(
-        "--quick", help="Small grids: a first look in about a minute of compute.")] = False,
+        "--quick", help="Small grids: a first look (then mostly compilation).")] = False,
     only: Annotated[str | None, typer.Option(
         "--only", help="Comma-separated figure names (default: all).")] = None,
 ):
