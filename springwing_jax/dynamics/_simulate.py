@@ -154,8 +154,8 @@ def _initial_state(model, initial, solver_config):
 
 
 def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
-              solver_config=None):
-    """Integrate one model from `t = 0` under a drive schedule, sampled at `ts`.
+              solver_config=None, t0=0.0):
+    """Integrate one model from `t = t0` (default 0) under a drive schedule, sampled at `ts`.
 
     **Arguments:**
 
@@ -166,6 +166,7 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     - `initial`: `"rest"` (zero angle and velocity), `"steady"` (the exact periodic steady state
       of the model's own drive at drive phase 0), or `(angle, velocity)` (rad, rad/s).
     - `config`: a `TransientConfig`; `solver_config`: the `SolverConfig` of steady-state solves.
+    - `t0`: start time (`<= ts[0]`); `initial` is the state there.
 
     **Returns:** a `Transient`. Not jitted (see `transient_jit`); never raises under `vmap`:
     `success` is False where the integration failed and every sample is then NaN.
@@ -184,7 +185,8 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     if jumps:
         controller = dfx.ClipStepSizeController(controller, jump_ts=jnp.stack(jumps))
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(plant.vector_field), _solver(config.solver), 0.0, taus[-1], None, y0,
+        dfx.ODETerm(plant.vector_field), _solver(config.solver), t0 * plant.omega, taus[-1],
+        None, y0,
         args=drive, saveat=dfx.SaveAt(ts=taus), stepsize_controller=controller,
         max_steps=config.max_steps, throw=False,
     )
@@ -224,10 +226,10 @@ def _outputs(plant, drive, taus, ys, stats, ok):
 
 @eqx.filter_jit
 def transient_jit(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
-                  solver_config=None):
+                  solver_config=None, t0=0.0):
     """`transient` under `equinox.filter_jit`."""
     return transient(model, ts, drive=drive, initial=initial, config=config,
-                     solver_config=solver_config)
+                     solver_config=solver_config, t0=t0)
 
 
 def check_run(duration, drive):

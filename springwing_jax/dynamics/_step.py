@@ -17,10 +17,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._point import solve_point
-from .._steady import SolverConfig
+from .._observable import observable
+from .._observables import period_observables
+from .._point import WORK_UNIT
+from .._steady import SolverConfig, Status, steady_state
 from ..models import ParallelSpringWing, SeriesSpringWing
-from ._simulate import TransientConfig, steady_start, transient
+from ._drives import AmplitudeStep
+from ._plant import plant_of
+from ._simulate import TransientConfig, transient
 
 
 class StepResponse(eqx.Module):
@@ -44,18 +48,36 @@ class StepResponse(eqx.Module):
     - `converged`: both steady states converged and the integration succeeded.
     """
 
-    amplitudes: jnp.ndarray
-    amplitude_before: jnp.ndarray
-    amplitude_after: jnp.ndarray
-    drive_before: jnp.ndarray
-    drive_after: jnp.ndarray
-    fraction: jnp.ndarray
-    rise_periods_63: jnp.ndarray
-    rise_periods_90: jnp.ndarray
-    overshoot: jnp.ndarray
-    transient_energy: jnp.ndarray
-    settled: jnp.ndarray
-    converged: jnp.ndarray
+    amplitudes: jnp.ndarray = observable(
+        "rad", "first-harmonic wing amplitude of each period after the step",
+        nondimensional_unit="th0", sweep=False)
+    amplitude_before: jnp.ndarray = observable(
+        "rad", "wing amplitude of the exact steady state before the step",
+        nondimensional_unit="th0")
+    amplitude_after: jnp.ndarray = observable(
+        "rad", "wing amplitude of the exact steady state after the step",
+        nondimensional_unit="th0")
+    drive_before: jnp.ndarray = observable(
+        "rad", "drive amplitude before the step (motor angle; N m for parallel; forcing "
+        "amplitude for non-dimensional points)", nondimensional_unit="1")
+    drive_after: jnp.ndarray = observable(
+        "rad", "drive amplitude after the step", nondimensional_unit="1")
+    fraction: jnp.ndarray = observable(
+        "1", "fraction of the amplitude change covered, per period", sweep=False)
+    rise_periods_63: jnp.ndarray = observable(
+        "1", "first period (from 1) whose amplitude covers 63% of the change")
+    rise_periods_90: jnp.ndarray = observable(
+        "1", "first period (from 1) whose amplitude covers 90% of the change")
+    overshoot: jnp.ndarray = observable(
+        "1", "largest excess over the new amplitude, as a fraction of the change")
+    transient_energy: jnp.ndarray = observable(
+        "J", "net motor work of the transient above the new steady state",
+        nondimensional_unit=WORK_UNIT)
+    settled: jnp.ndarray = observable(
+        "1", "last period within 1% of the change of the new steady state", dtype=np.bool_)
+    converged: jnp.ndarray = observable(
+        "1", "both steady states converged and the transient integration succeeded",
+        dtype=np.bool_)
 
 
 def _dimensional_equivalent(model, config):
@@ -65,7 +87,7 @@ def _dimensional_equivalent(model, config):
     if model.dimensional:
         amp = model.motor_amplitude if model.series else model.torque_amplitude
         return model, amp
-    forcing = solve_point(model, config).forcing_amplitude
+    forcing = steady_state(model, config).oscillator.drive  # wing amplitude 1: ph0 / th0
     one = jnp.ones_like(forcing)
     cls = SeriesSpringWing if model.series else ParallelSpringWing
     return cls(one, model.reduced_stiffness * one, 1 / model.weis_fogh * one, model.loss * one,
@@ -111,27 +133,33 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     system, old = _dimensional_equivalent(model, config)
     new = old * amplitude_ratio if new_amplitude is None else jnp.asarray(new_amplitude, float)
     after_model = _with_amplitude(system, new)
-    # Both steady states in one vmapped solve: one trace of the solver, not two.
+    # Both steady states in one vmapped shooting solve and observables pass (one trace of
+    # each, no Floquet or other extras of `solve_point`).
     pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), system, after_model)
-    both = jax.vmap(lambda m: solve_point(m, config))(pair)
-    before = jax.tree.map(lambda x: x[0], both)
-    after = jax.tree.map(lambda x: x[1], both)
-    plant, y0, _ = steady_start(system, config)
+    ss = jax.vmap(lambda m: steady_state(m, config))(pair)
+    obs = jax.vmap(lambda s: period_observables(s, config.steps))(ss)
+    amp0, amp1 = pair.angle_scale() * obs.amplitude
+    work_after = (pair.work_scale() * obs.work_motor_net)[1]
+    converged = ss.status == Status.converged
+    # Start on the old orbit at its velocity reversal before drive phase 0 (`tau0 - 2 pi`,
+    # the state `(s p0, 0)` exactly), under the old drive; the drive steps at `t = 0`.
+    plant = plant_of(system, 1.0)
     period = 2 * jnp.pi / plant.omega
+    tau0 = jnp.mod(ss.phase_start[0], 2 * jnp.pi) - 2 * jnp.pi
+    s0 = plant.angle_scale
+    initial = jnp.stack([s0 * ss.angle_start[0], jnp.zeros_like(s0)])
     ts = period * jnp.arange(periods + 1.0)
-    initial = jnp.stack([y0[0] * plant.angle_scale, y0[1] * plant.angle_scale * plant.omega])
-    run = transient(after_model, ts, initial=initial, config=transient_config,
-                    solver_config=config)
+    drive = AmplitudeStep(time=jnp.zeros_like(new), amplitude=new)
+    run = transient(system, ts, drive=drive, initial=initial, config=transient_config,
+                    solver_config=config, t0=tau0 / plant.omega)
     # Per-period first harmonic: differences of the running Fourier integrals (canonical), in
     # units of the after-step plant's angle scale.
-    scale_after = after_model.angle_scale()
     a = jnp.diff(run.fourier_sin) / jnp.pi
     b = jnp.diff(run.fourier_cos) / jnp.pi
-    amps = scale_after * jnp.sqrt(a**2 + b**2)
-    amp0, amp1 = before.wing_amplitude, after.wing_amplitude
+    amps = s0 * jnp.sqrt(a**2 + b**2)
     fraction = (amps - amp0) / (amp1 - amp0)
-    energy = run.work_motor_net[-1] - periods * after.work_motor_net
-    ok = before.converged & after.converged & run.success
+    energy = run.work_motor_net[-1] - run.work_motor_net[0] - periods * work_after
+    ok = converged[0] & converged[1] & run.success
     nan = jnp.nan
     return StepResponse(
         amplitudes=jnp.where(ok, amps, nan),

@@ -22,6 +22,7 @@ from .._parameters import make_model, model_class
 from .._point import PointResult
 from .._resonance import Resonance, resonance
 from .._steady import SolverConfig
+from ..dynamics import StepResponse, step_response
 
 ANALYSES = {
     "steady_state": dict(model=None, form=None, solves_for=None, result=PointResult),
@@ -33,7 +34,10 @@ ANALYSES = {
                                solves_for="reduced_stiffness", result=StiffnessOptimum),
     "minimum_gradient": dict(model="series", form="nondimensional",
                              solves_for="reduced_stiffness", result=MinimumGradient),
+    "step_response": dict(model=None, form=None, solves_for=None, result=StepResponse),
 }
+STEP_RATIO = 1.2
+"""`analysis = "step_response"`: the drive amplitude is stepped up 20% at drive phase 0."""
 
 # Fields that are NaN by definition for a sweep's form, so not written (the dimensional optimum
 # `stiffness` of a non-dimensional problem).
@@ -52,6 +56,14 @@ def analysis_solver(analysis, model, form, solver_items):
     """`jit(vmap(analysis))` for one analysis and solver configuration (cached per process)."""
     config = SolverConfig(**dict(solver_items))
 
+    if analysis == "step_response":
+        @jax.jit
+        def run(values):
+            return jax.vmap(lambda s: step_response(s, amplitude_ratio=STEP_RATIO,
+                                                    config=config))(
+                make_model(model, form, values))
+
+        return run
     if analysis == "resonance":
         def one(system):
             return resonance(system, config)
