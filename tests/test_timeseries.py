@@ -1,57 +1,75 @@
-"""`point_timeseries`: the steady period as torque time series (docs/model.md §4).
+"""`point_timeseries`: the steady period as time series, against an independent scipy trajectory.
 
-Checked against the point's own observables, computed by a different path (the Fourier states and
-work quadratures of `solve_point`): the torque balance holds at every node, the series span one
-period, the angle's first harmonic is the reported wing amplitude and phase, and the trapezoid
-of the motor power over the nodes approaches the net motor work.
+The reference (`tests/reference/generate.py`: scipy DOP853 at rtol 1e-13, Newton on the full
+period map; no package code) finds the periodic orbit of the same dimensional model (Lynch et
+al., J. R. Soc. Interface 2021; `docs/model.md` §2) and is evaluated, with its dense output, at
+the engine's own times (taken modulo the period). Angle, velocity and acceleration, every torque
+(aero `Gamma|th'|th'`, elastic, structural, motor, inertial `I th''`) and the motor power,
+computed from the REFERENCE trajectory with the model's definitions, must match the engine's at
+every node to `RTOL` of each signal's peak. Nothing is compared with the engine's own values.
 """
+
+import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from reference.generate import System
 
 import springwing_jax as sw
 
-SERIES = sw.SeriesSpringWing(inertia=jnp.asarray(11.5e-3), stiffness=jnp.asarray(0.416),
-                             drag=jnp.asarray(1.07e-3), loss=jnp.asarray(0.1),
-                             motor_amplitude=jnp.asarray(np.deg2rad(30.0)),
-                             frequency=jnp.asarray(1.1))
-PARALLEL = sw.ParallelSpringWing(inertia=jnp.asarray(11.5e-3), stiffness=jnp.asarray(0.416),
-                                 drag=jnp.asarray(1.07e-3), loss=jnp.asarray(0.1),
-                                 torque_amplitude=jnp.asarray(0.05),
-                                 frequency=jnp.asarray(1.1))
+RTOL = 1e-8  # of each signal's peak (the README's 1e-8)
+
+PARAMS = dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1, frequency=1.1)
+CASES = {
+    "series": (sw.SeriesSpringWing, True, math.radians(30.0)),
+    "parallel": (sw.ParallelSpringWing, False, 0.05),
+}
+
+
+def _reference(series, drive, t):
+    s = System(series, PARAMS["inertia"], PARAMS["stiffness"], PARAMS["drag"], PARAMS["loss"],
+               drive, PARAMS["frequency"])
+    y0, _, _ = s.steady_state()
+    sol = s.integrate(s.rhs, y0, 0.0, s.period, 1e-15 * s.scale, dense_output=True)
+    tm = np.mod(t, s.period)
+    th, om = sol.sol(tm)
+    acc = np.array([s.acceleration(ti, a, b) for ti, a, b in zip(tm, th, om)])
+    motor = np.array([s.motor_torque(ti, a, b) for ti, a, b in zip(tm, th, om)])
+    w = s.w
+    if series:
+        ph, phd = drive * np.sin(w * tm), drive * w * np.cos(w * tm)
+        elastic = s.stiffness * (ph - th)
+        structural = s.cs * (phd - om)
+        power = motor * phd
+    else:
+        elastic = s.stiffness * th
+        structural = s.cs * om
+        power = motor * om
+    return dict(angle=th, velocity=om, acceleration=acc, aero=s.drag * np.abs(om) * om,
+                inertial=s.inertia * acc, elastic=elastic, structural=structural, motor=motor,
+                motor_power=power)
 
 
 @jax.jit
-def _series_and_point(model):
-    return sw.point_timeseries(model), sw.solve_point(model)
+def _timeseries(model):
+    return sw.point_timeseries(model)
 
 
-@pytest.mark.parametrize("model", [SERIES, PARALLEL], ids=["series", "parallel"])
-def test_timeseries_matches_the_point(model):
-    ts, r = jax.device_get(_series_and_point(model))
-    assert bool(r.converged)
-    t, angle = ts["time"], ts["angle"]
-    period = 1 / float(model.frequency)
+@pytest.mark.parametrize("case", CASES)
+def test_timeseries_against_scipy_trajectory(case):
+    cls, series, drive = CASES[case]
+    fields = {k: jnp.asarray(v) for k, v in PARAMS.items()}
+    fields["motor_amplitude" if series else "torque_amplitude"] = jnp.asarray(drive)
+    ts = jax.device_get(_timeseries(cls(**fields)))
+    t = np.asarray(ts["time"])
+    period = 1 / PARAMS["frequency"]
+    # One full period, increasing times.
     assert t[-1] - t[0] == pytest.approx(period, rel=1e-12)
-    # Torque balance at every node: inertia x acceleration = the sum of the torques.
-    np.testing.assert_allclose(ts["inertial"], float(model.inertia) * ts["acceleration"],
-                               rtol=1e-12, atol=1e-15)
-    scale = np.max(np.abs(ts["motor"]))
-    if isinstance(model, sw.SeriesSpringWing):
-        balance = ts["motor"] - ts["aero"] - ts["inertial"]
-    else:
-        balance = (ts["motor"] - ts["aero"] - ts["elastic"] - ts["structural"]
-                   - ts["inertial"])
-    assert np.max(np.abs(balance)) <= 1e-12 * scale
-    # First harmonic of the angle over the period's distinct nodes (DFT of a smooth periodic
-    # signal: aliasing only from harmonics >= 2 steps - 1).
-    tau = 2 * np.pi * (t[:-1] - t[0]) / period + 2 * np.pi * float(model.frequency) * t[0]
-    a = 2 * np.mean(angle[:-1] * np.sin(tau))
-    b = 2 * np.mean(angle[:-1] * np.cos(tau))
-    assert np.hypot(a, b) == pytest.approx(float(r.wing_amplitude), rel=1e-6)
-    # Trapezoid of the motor power vs the engine's net motor work (a crude quadrature:
-    # second order in the 32 intervals).
-    trap = np.trapezoid(ts["motor_power"], t)
-    assert trap == pytest.approx(float(r.work_motor_net), rel=5e-3)
+    assert np.all(np.diff(t) > 0)
+    ref = _reference(series, drive, t)
+    for key, expected in ref.items():
+        peak = np.max(np.abs(expected))
+        err = np.max(np.abs(np.asarray(ts[key]) - expected)) / peak
+        assert err < RTOL, (key, err)
