@@ -259,25 +259,63 @@ def test_torn_marker_is_not_done(tmp_path, monkeypatch, big_file, big_reference)
     assert_same_results(run_sweep(spec, out, resume=True, progress=False), big_reference)
 
 
-def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_reference):
-    """If the final Dataset read back differs from the chunks' checksums, nothing is renamed to
-    OUT, the chunks stay, and `--resume` (without the fault) finishes it correctly."""
+@pytest.mark.parametrize("suffix", [".zarr", ".nc"])
+def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_reference, suffix):
+    """If the final Dataset read back differs from the stored chunks (whose checksums the
+    markers hold), nothing is renamed to OUT, the chunks stay, and `--resume` (without the
+    fault) finishes it correctly. The fault: one value changed on its way to the final store."""
+    import zarr
+
     spec = load_sweep(big_file)
-    out = tmp_path / "final.zarr"
-    real = _store.WorkStore.read_flat
+    out = tmp_path / f"final{suffix}"
+    if suffix == ".zarr":
+        real = zarr.Array.__setitem__
 
-    def corrupt(self, name, start, stop):
-        values = real(self, name, start, stop).copy()
-        if name == "efficiency":
-            values[-1] += 1e-9
-        return values
+        def corrupt(self, key, values):
+            if self.name.endswith("efficiency"):
+                values = np.array(values, copy=True)
+                values.reshape(-1)[-1] += 1e-9
+            return real(self, key, values)
 
-    monkeypatch.setattr(_store.WorkStore, "read_flat", corrupt)
-    with pytest.raises(StoreFault, match="efficiency of chunk .* differs from its marker"):
+        monkeypatch.setattr(zarr.Array, "__setitem__", corrupt)
+        match = "efficiency at flat points .* differs from its stored chunks"
+    else:
+        real = _store.WorkStore.read_flat
+
+        def corrupt(self, name, start, stop):
+            values = real(self, name, start, stop).copy()
+            if name == "efficiency":
+                values[-1] += 1e-9
+            return values
+
+        monkeypatch.setattr(_store.WorkStore, "read_flat", corrupt)
+        match = "efficiency of chunk .* differs from its marker"
+    with pytest.raises(StoreFault, match=match):
         run_sweep(spec, out, progress=False)
     assert not out.exists() and markers(out) == set(range(N_CHUNKS))
-    assert not (_store.work_path(out) / "final.zarr").exists()
-    monkeypatch.setattr(_store.WorkStore, "read_flat", real)
+    assert not (_store.work_path(out) / f"final{suffix}").exists()
+    monkeypatch.undo()
+    assert_same_results(run_sweep(spec, out, resume=True, progress=False), big_reference)
+
+
+def test_final_made_only_from_chunks_that_match_their_markers(tmp_path, monkeypatch,
+                                                              big_file, big_reference):
+    """A chunk damaged after it was stored and checked (between resume's check and the final
+    write) stops the final Zarr store instead of entering it."""
+    spec = load_sweep(big_file)
+    out = tmp_path / "late.zarr"
+    real = _store.WorkStore.write_chunk
+
+    def write_then_damage(self, index, results):
+        real(self, index, results)
+        if index == 7:
+            _flip_byte(self.chunks / "7")
+
+    monkeypatch.setattr(_store.WorkStore, "write_chunk", write_then_damage)
+    with pytest.raises(StoreFault, match="chunk 7 does not match its marker"):
+        run_sweep(spec, out, progress=False)
+    monkeypatch.undo()
+    assert not out.exists()
     assert_same_results(run_sweep(spec, out, resume=True, progress=False), big_reference)
 
 

@@ -159,6 +159,15 @@ def _run_chunks(spec, todo, on_result, stop, scheduler, workers):
         run_distributed(spec, todo, on_result, stop, scheduler=scheduler, workers=workers)
 
 
+def _discard(final):
+    """Remove a half-written final store after a fault (it is rewritten on `--resume`)."""
+    if final is not None:
+        try:
+            remove(final.path)
+        except OSError:
+            pass
+
+
 def _stderr(message):
     print(message, file=sys.stderr, flush=True)
 
@@ -258,6 +267,7 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
         except KeyboardInterrupt:
             stop.signum = signal.SIGINT
         except StoreFault as err:
+            _discard(final)
             saved = len(store.marked_chunks())
             raise StoreFault(err.errno, f"{err}; {saved} of {len(todo)} chunks are saved in "
                                         f"{partial}: fix this and run again with --resume"
@@ -271,6 +281,7 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
         try:
             finalize(store, out, final)
         except StoreFault as err:
+            _discard(final)
             raise StoreFault(err.errno, f"{err}; all {len(todo)} chunks are saved in "
                                         f"{partial}: fix this and run again with --resume"
                              ) from None

@@ -636,8 +636,20 @@ class FinalZarr:
 
     def _write(self, sl, start, stop):
         shape = tuple(x.stop - x.start for x in sl)
-        for name in self.store.variables:
-            values = self.store.read_flat(name, start, stop).reshape(shape)
+        c = self.store.spec.chunk_size
+        pieces = {n: [] for n in self.store.variables}
+        for index in range(start // c, (stop - 1) // c + 1):
+            # The block is made from chunk data that matches its marker, and only from that.
+            data, marker = self.store.read_chunk(index), self.store.marker(index)
+            if data is None or marker is None or any(
+                    crc32(data[n]) != marker["crc32"][n] for n in self.store.variables):
+                raise StoreFault(errno.EIO, f"cannot finish {self.path}: chunk {index} does not "
+                                            "match its marker")
+            lo, hi = max(start, index * c) - index * c, min(stop, (index + 1) * c) - index * c
+            for n in pieces:
+                pieces[n].append(data[n][lo:hi])
+        for name, parts in pieces.items():
+            values = np.concatenate(parts).reshape(shape)
             array = self.group[name]
             array[sl] = values
             if not _same_bits(array[sl], values):
