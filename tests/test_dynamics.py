@@ -232,3 +232,28 @@ def test_cli_step_json_matches_the_api(capsys):
     assert data["rise_periods_63"] == float(r.rise_periods_63)
     assert data["rise_periods_90"] == float(r.rise_periods_90)
     np.testing.assert_allclose(data["amplitudes"], np.asarray(r.amplitudes), rtol=1e-9)
+
+
+def test_external_flow_transient():
+    """With a flow the drag acts on the relative velocity `th' - (U / r_f) cos th`: at `U = 0`
+    the transient is the one without flow; with flow the energy balance still closes (the aero
+    work is `integral Gamma |w| w th' dt`) and the stroke is offset from zero."""
+    ts = jnp.arange(PERIODS + 1.0) / WING["frequency"]
+    still = dy.transient_jit(_wing(), ts, flow=dy.Flow(jnp.asarray(0.0), jnp.asarray(0.07)))
+    np.testing.assert_allclose(np.asarray(still.wing_angle), np.asarray(_from_rest().wing_angle),
+                               rtol=0, atol=1e-12)
+    run = dy.transient_jit(_wing(), ts, flow=dy.Flow(jnp.asarray(0.3), jnp.asarray(0.07)))
+    th, om, ph = (np.asarray(x) for x in (run.wing_angle, run.wing_velocity, run.motor_angle))
+    stored = 0.5 * WING["inertia"] * om**2 + 0.5 * WING["stiffness"] * (ph - th) ** 2
+    lhs = np.asarray(run.work_motor_net)
+    rhs = np.asarray(run.work_aero) + np.asarray(run.work_structural) + stored - stored[0]
+    np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-8 * np.max(np.abs(lhs)))
+    assert abs(float(run.wing_angle[-1]) - float(_from_rest().wing_angle[-1])) > 1e-3
+
+
+def test_flow_radius_must_be_positive():
+    with pytest.raises(ValueError, match="flow.radius"):
+        dy.Flow(jnp.asarray(0.3), jnp.asarray(0.0))
+    with pytest.raises(ValueError, match="dimensional"):
+        dy.simulate(sw.NondimensionalSeries(3.0, 1.2, 0.1), 10.0,
+                    flow=dy.Flow(jnp.asarray(0.3), jnp.asarray(0.07)))

@@ -13,6 +13,7 @@ from ._drives import AmplitudeStep as AmplitudeStep
 from ._drives import Constant as Constant
 from ._drives import FrequencyStep as FrequencyStep
 from ._drives import LinearRamp as LinearRamp
+from ._plant import Flow as Flow
 from ._simulate import Transient as Transient
 from ._simulate import TransientConfig as TransientConfig
 from ._simulate import simulate as simulate

@@ -110,11 +110,39 @@ class Plant(eqx.Module):
         ])
 
 
-def plant_of(model, drive_value):
+class Flow(eqx.Module):
+    """A steady external flow of speed `speed` (m/s) directed at the wing, taken at the radius
+    `radius` (m): the drag acts on the wing's velocity relative to the air,
+    `w = th' - (speed / radius) cos(th)` (`cos th` the flow's component normal to a wing at
+    angle `th`), aero torque `Gamma |w| w`. Dimensional models only; the non-dimensional flow
+    ratio is `speed / (radius w th0)`."""
+
+    speed: jnp.ndarray
+    radius: jnp.ndarray
+
+    def __check_init__(self):
+        import jax
+        import numpy as np
+
+        for name in ("speed", "radius"):
+            value = getattr(self, name)
+            if isinstance(value, jax.core.Tracer):
+                continue
+            arr = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"flow.{name} must be finite, got {arr.ravel()[0]!r}")
+            if name == "radius" and not np.all(arr > 0):
+                raise ValueError(f"flow.radius must be positive, got "
+                                 f"{float(arr[~(arr > 0)].ravel()[0])!r}")
+
+
+def plant_of(model, drive_value, flow=None):
     """The `Plant` of a model; `drive_value` its canonical drive (1 for dimensional models, the
-    solved forcing amplitude for non-dimensional ones)."""
+    solved forcing amplitude for non-dimensional ones); `flow` an optional `Flow`."""
     osc = model.canonical()
-    flow = getattr(model, "flow_speed", None)
+    if flow is not None and not model.dimensional:
+        raise ValueError("flow: an external flow needs a dimensional model (the flow ratio "
+                         "depends on the wing amplitude in radians)")
     if model.dimensional:
         w0 = model.omega
         inertia = model.inertia
@@ -123,7 +151,7 @@ def plant_of(model, drive_value):
         w0 = inertia = unit = jnp.ones_like(osc.stiffness)
     s = model.angle_scale()
     u = jnp.zeros_like(osc.stiffness) if flow is None else (
-        model.flow_speed / (model.flow_radius * w0 * s))
+        flow.speed / (flow.radius * w0 * s))
     return Plant(
         stiffness=osc.stiffness, loss=osc.loss, drag=osc.drag,
         drive=jnp.asarray(drive_value, float) + 0 * osc.stiffness, flow=u, angle_scale=s,

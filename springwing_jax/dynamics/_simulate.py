@@ -130,16 +130,16 @@ def steady_start(model, solver_config=None):
     return plant, jnp.where(ok, y[:2], nan), ss
 
 
-def _initial_state(model, initial, solver_config):
+def _initial_state(model, initial, solver_config, flow):
     if isinstance(initial, str):
         if initial == "steady":
             plant, y, _ = steady_start(model, solver_config)
-            return plant, y
+            return plant_of(model, plant.drive, flow), y
         if initial != "rest":
             raise ValueError(f"initial must be 'rest', 'steady' or (angle, velocity), "
                              f"got {initial!r}")
         if model.dimensional:
-            plant = plant_of(model, 1.0)
+            plant = plant_of(model, 1.0, flow)
         else:
             plant, _, _ = steady_start(model, solver_config)
         return plant, jnp.zeros(2)
@@ -148,13 +148,14 @@ def _initial_state(model, initial, solver_config):
         raise ValueError(f"initial must be (angle, velocity), got shape {y.shape}")
     if not isinstance(y, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(y))):
         raise ValueError("initial must be finite")
-    plant = plant_of(model, 1.0) if model.dimensional else steady_start(model, solver_config)[0]
+    plant = (plant_of(model, 1.0, flow) if model.dimensional
+             else steady_start(model, solver_config)[0])
     # Model units (rad, rad/s) to canonical.
     return plant, jnp.stack([y[0] / plant.angle_scale, y[1] / (plant.angle_scale * plant.omega)])
 
 
 def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
-              solver_config=None, t0=0.0):
+              solver_config=None, t0=0.0, flow=None):
     """Integrate one model from `t = t0` (default 0) under a drive schedule, sampled at `ts`.
 
     **Arguments:**
@@ -167,6 +168,8 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
       of the model's own drive at drive phase 0), or `(angle, velocity)` (rad, rad/s).
     - `config`: a `TransientConfig`; `solver_config`: the `SolverConfig` of steady-state solves.
     - `t0`: start time (`<= ts[0]`); `initial` is the state there.
+    - `flow`: an external `Flow` (dimensional models); `initial="steady"` is then the orbit
+      without flow, which the flow perturbs.
 
     **Returns:** a `Transient`. Not jitted (see `transient_jit`); never raises under `vmap`:
     `success` is False where the integration failed and every sample is then NaN.
@@ -174,7 +177,7 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     import diffrax as dfx
 
     drive = as_drive(drive)
-    plant, y2 = _initial_state(model, initial, solver_config)
+    plant, y2 = _initial_state(model, initial, solver_config, flow)
     y0 = jnp.concatenate([y2, jnp.zeros(SIZE - 2, dtype=y2.dtype)])
     taus = jnp.asarray(ts, float) * plant.omega
     jumps = [jnp.asarray(t, float) * plant.omega for t in drive.change_times()]
@@ -226,10 +229,10 @@ def _outputs(plant, drive, taus, ys, stats, ok):
 
 @eqx.filter_jit
 def transient_jit(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
-                  solver_config=None, t0=0.0):
+                  solver_config=None, t0=0.0, flow=None):
     """`transient` under `equinox.filter_jit`."""
     return transient(model, ts, drive=drive, initial=initial, config=config,
-                     solver_config=solver_config, t0=t0)
+                     solver_config=solver_config, t0=t0, flow=flow)
 
 
 def check_run(duration, drive):
@@ -266,7 +269,7 @@ def _units(model):
 
 
 def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=32,
-             config=TransientConfig(), solver_config=None):
+             config=TransientConfig(), solver_config=None, flow=None):
     """A transient of one model (or a batch) as a labelled `xarray.Dataset`.
 
     **Arguments:**
@@ -274,7 +277,7 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
     - `model`: a spring-wing model; fields may be 1-D arrays of one length (a batch, run as
       one `jax.vmap`), giving a `point` dimension.
     - `duration`: length of the run (s; `tau` for non-dimensional models), positive.
-    - `drive`, `initial`, `config`, `solver_config`: as for `transient`.
+    - `drive`, `initial`, `config`, `solver_config`, `flow`: as for `transient`.
     - `samples_per_period`: dense-output samples per period of the model's drive.
 
     **Returns:** an `xarray.Dataset` over `time` (and `point`): `motor_angle`,
@@ -298,9 +301,11 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
     periods = float(duration) * float(np.max(omega)) / (2 * np.pi)
     n = int(np.ceil(periods * samples_per_period)) + 1
     ts = jnp.linspace(0.0, float(duration), n)
+    if flow is not None and not model.dimensional:
+        raise ValueError("flow: an external flow needs a dimensional model")
     if batch is None:
         out = transient_jit(model, ts, drive=drive, initial=initial, config=config,
-                            solver_config=solver_config)
+                            solver_config=solver_config, flow=flow)
         dims = ("time",)
     else:
         def widen(x):
@@ -309,7 +314,7 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
 
         model_b = jax.tree.map(widen, model)
         drive_b = jax.tree.map(widen, drive)
-        out = _batched(model_b, ts, drive_b, initial, config, solver_config)
+        out = _batched(model_b, ts, drive_b, initial, config, solver_config, flow)
         dims = ("point", "time")
     units = _units(model)
     data = {}
@@ -331,6 +336,6 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
 
 
 @eqx.filter_jit
-def _batched(model, ts, drive, initial, config, solver_config):
+def _batched(model, ts, drive, initial, config, solver_config, flow):
     return jax.vmap(lambda m, d: transient(m, ts, drive=d, initial=initial, config=config,
-                                           solver_config=solver_config))(model, drive)
+                                           solver_config=solver_config, flow=flow))(model, drive)
