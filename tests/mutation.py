@@ -8,8 +8,9 @@ KILLED when a test fails, SURVIVED when all pass. A persistent JAX compilation c
 the runs makes mutants that leave the compiled solver unchanged cheap.
 
 Options: `--only NAME[,NAME]` to run some mutants, `--list` to list them, `--keep` to keep the
-copies. The last line printed is `killed K of M mutants` (with the survivors named). Slow (one
-pytest run per mutant, each compiling the solver); not part of `.ci/run`.
+copies, `--jobs N` to run N mutants at once. The last line printed is
+`killed K of M mutants` (with the survivors named). Slow (one pytest run per mutant, each
+compiling the solver); not part of `.ci/run`.
 """
 
 import argparse
@@ -19,18 +20,36 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "springwing_jax"
 
-# The fast subset: reference comparisons (one jit(vmap) per model kind), closed forms, the CLI
-# analyses against scipy, and the forward/reverse derivatives of the dimensional series model.
+# The fast subset, cheapest and most discriminating first (the run stops at the first failure):
+# closed forms and physics helpers (no solver), the engine against the scipy fixture for the
+# dimensional series and non-dimensional parallel kinds (one jit(vmap) each), the CLI `point`
+# (degrees) and `resonance` against scipy, and `jax.jvp` of the dimensional series model
+# against the fixture's reference differences.
 FAST = [
-    "tests/test_closed_forms.py",
-    "tests/test_reference.py",
-    "tests/test_cli_analyses.py",
-    "tests/test_gradients_reference.py::test_jvp_against_reference_differences",
+    "tests/test_closed_forms.py::test_added_mass_inertia_paper_value",
+    "tests/test_closed_forms.py::test_added_mass_inertia_is_the_cylinder_integral",
+    "tests/test_closed_forms.py::test_drag_coefficient",
+    "tests/test_closed_forms.py::test_drag_torque_coefficient_is_the_blade_element_integral",
+    "tests/test_closed_forms.py::test_torsion_spring_stiffness_is_the_polar_moment",
+    "tests/test_closed_forms.py::test_conversions_against_definitions",
+    "tests/test_closed_forms.py::test_bennett_published_values",
+    "tests/test_closed_forms.py::test_weis_fogh_torques_against_sinusoidal_motion",
+    "tests/test_closed_forms.py::test_weis_fogh_works_and_parallel_efficiency_derived",
+    "tests/test_closed_forms.py::test_quality_factor_fit_published",
+    *(f"tests/test_reference.py::{test}[{group}]"
+      for group in ("dimensional-series", "nondimensional-parallel")
+      for test in ("test_converged", "test_gain_amplitude_phase",
+                   "test_nondimensional_coordinates_and_forcing", "test_efficiency_and_works")),
+    "tests/test_cli_analyses.py::test_point_cli_degrees",
+    "tests/test_cli_analyses.py::test_resonance_cli_against_scipy",
+    "tests/test_gradients_reference.py::test_jvp_against_reference_differences"
+    "[dimensional-series]",
 ]
 
 # (name, file relative to springwing_jax/, exact old text, new text)
@@ -160,6 +179,7 @@ def main(argv=None):
     parser.add_argument("--only", help="comma-separated substrings of mutant names")
     parser.add_argument("--list", action="store_true")
     parser.add_argument("--keep", action="store_true")
+    parser.add_argument("--jobs", type=int, default=1, help="mutants run at once")
     args = parser.parse_args(argv)
     mutants = MUTANTS
     if args.only:
@@ -179,14 +199,17 @@ def main(argv=None):
             print(f"baseline: the fast subset FAILS on the unmutated package ({detail})")
             return 2
         print(f"baseline: fast subset passes ({seconds:.0f} s)", flush=True)
-        for m in mutants:
-            is_killed, seconds, detail = run_mutant(m, cache_dir, keep=args.keep)
-            status = "killed" if is_killed else "SURVIVED"
-            print(f"{status:8s} {m[0]}  [{seconds:.0f} s]  {detail}", flush=True)
-            if is_killed:
-                killed += 1
-            else:
-                survivors.append(m[0])
+        with ThreadPoolExecutor(args.jobs) as pool:
+            futures = {pool.submit(run_mutant, m, cache_dir, args.keep): m for m in mutants}
+            for future in as_completed(futures):
+                m = futures[future]
+                is_killed, seconds, detail = future.result()
+                status = "killed" if is_killed else "SURVIVED"
+                print(f"{status:8s} {m[0]}  [{seconds:.0f} s]  {detail}", flush=True)
+                if is_killed:
+                    killed += 1
+                else:
+                    survivors.append(m[0])
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
     tail = f"; survived: {', '.join(survivors)}" if survivors else ""

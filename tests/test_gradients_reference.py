@@ -76,12 +76,22 @@ def _jvp_fn(kind, names):
 
 
 @pytest.fixture(scope="module", params=GROUPS, ids=["-".join(g) for g in GROUPS])
-def derivatives(request):
+def group(request):
     form, kind = request.param
     model, index, names = _models(form, kind)
-    grads = jax.device_get(_grad_fn(kind)(model))
-    tangents = jax.device_get(_jvp_fn(kind, names)(model))
-    return form, kind, index, names, grads, tangents
+    return form, kind, index, names, model
+
+
+@pytest.fixture(scope="module")
+def grads(group):
+    form, kind, index, names, model = group
+    return jax.device_get(_grad_fn(kind)(model))
+
+
+@pytest.fixture(scope="module")
+def tangents(group):
+    form, kind, index, names, model = group
+    return jax.device_get(_jvp_fn(kind, names)(model))
 
 
 def _check(engine, entry, obs):
@@ -91,24 +101,24 @@ def _check(engine, entry, obs):
                                                engine, ref["value"], tol)
 
 
-def test_every_parameter_has_a_reference(derivatives):
-    form, kind, index, names, *_ = derivatives
+def test_every_parameter_has_a_reference(group):
+    form, kind, index, names, _ = group
     entries = _entries(form, kind)
     assert len(index) >= 3
     assert {(e["index"], e["parameter"]) for e in entries} == {(i, n) for i in index
                                                                for n in names}
 
 
-def test_grad_against_reference_differences(derivatives):
-    form, kind, index, names, grads, _ = derivatives
+def test_grad_against_reference_differences(group, grads):
+    form, kind, index, names, _ = group
     for entry in _entries(form, kind):
         row = index.index(entry["index"])
         for obs in _outputs(kind):
             _check(float(getattr(grads[obs], entry["parameter"])[row]), entry, obs)
 
 
-def test_jvp_against_reference_differences(derivatives):
-    form, kind, index, names, _, tangents = derivatives
+def test_jvp_against_reference_differences(group, tangents):
+    form, kind, index, names, _ = group
     for entry in _entries(form, kind):
         row, col = index.index(entry["index"]), names.index(entry["parameter"])
         for obs in _outputs(kind):

@@ -1,9 +1,12 @@
-"""Optimal springs and minimum-gradient curves: true optima, exact second derivatives."""
+"""Optimal springs and minimum-gradient curves: against a scipy maximiser over the independent
+scipy reference (Lynch et al., J. R. Soc. Interface 2021; `docs/model.md` §6), and exact second
+derivatives."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from reference import load
 
 import springwing_jax as sw
 from springwing_jax import (
@@ -13,50 +16,46 @@ from springwing_jax import (
     optimal_stiffness_jit,
 )
 
-N = jnp.array([1.0, 3.0, 10.0])
-LOSS = jnp.array([0.1, 0.1, 0.2])
+LOCATION_RTOL = 1e-6  # the maximiser's location (reference: ~1e-8; engine: bisection)
+EFFICIENCY_RTOL = 5e-8  # the engine's efficiency accuracy (test_reference.py)
+GAIN_RTOL = 1e-8
 
 
-def _dense_scan(n, loss, k_star, objective, half_width=0.05, count=201):
-    ks = k_star * jnp.linspace(1 - half_width, 1 + half_width, count)
-    res = jax.jit(jax.vmap(lambda k: sw.solve_point(sw.NondimensionalSeries(n, k, loss))))(ks)
-    return np.asarray(getattr(res, objective))
+def _reference(form, kind, objective):
+    """The scipy maximiser over the scipy reference (`tests/reference/points.json`, analyses):
+    root of the central-difference derivative of the reference objective over the stiffness."""
+    for a in load()["analyses"]:
+        if (a["analysis"], a.get("form"), a.get("kind"), a.get("objective")) == (
+                "optimal", form, kind, objective):
+            return a
+    raise LookupError((form, kind, objective))
 
 
 @pytest.mark.parametrize("objective", ["gain", "efficiency"])
-def test_optimal_reduced_stiffness_is_a_true_maximum(objective):
-    opt = jax.jit(jax.vmap(lambda n, g: optimal_stiffness(sw.NondimensionalSeries(n, 1.0, g),
-                                                          objective)))(N, LOSS)
-    assert bool(jnp.all(opt.converged))
-    for i in range(len(N)):
-        best = float(getattr(opt, objective)[i])
-        scan = _dense_scan(N[i], LOSS[i], float(opt.reduced_stiffness[i]), objective)
-        assert np.nanmax(scan) <= best * (1 + 1e-12), (objective, i)
-    # Bennett's closed form assumes sinusoidal motion: the exact optimum differs from it
-    # (stated, not asserted equal).
-    diff = np.asarray(opt.reduced_stiffness - opt.bennett_reduced_stiffness)
-    assert np.all(np.isfinite(diff))
-
-
-def test_gain_optimum_matches_describing_function_at_low_drag():
-    # K* = 1 + c^2 + ... with c = gamma + 8/(3 pi N): the harmonic-balance optimum of the gain,
-    # exact as N -> infinity. At N = 30, gamma = 0 the non-sinusoidal correction is tiny.
-    opt = optimal_stiffness_jit(sw.NondimensionalSeries(30.0, 1.0, 0.0), "gain")
-    c = 8 / (3 * np.pi * 30.0)
-    assert float(opt.reduced_stiffness) == pytest.approx(1 + c**2, rel=2e-4)
-
-
-def test_dimensional_optimal_stiffness_is_a_true_maximum():
-    inertia, drag, loss, amp, freq = 11.5e-3, 1.07e-3, 0.1, np.deg2rad(30.0), 1.0
-    opt = optimal_stiffness_jit(sw.SeriesSpringWing(inertia, 1.0, drag, loss, amp, freq))
+def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
+    a = _reference("nondimensional", "series", objective)
+    ref, p = a["reference"], a["params"]
+    opt = optimal_stiffness_jit(sw.NondimensionalSeries(p["weis_fogh"], 1.0, p["loss"]),
+                                objective)
     assert bool(opt.converged)
-    k_star = float(opt.stiffness)
-    ks = k_star * jnp.linspace(0.95, 1.05, 201)
-    res = jax.jit(jax.vmap(lambda k: sw.solve_point(
-        sw.SeriesSpringWing(inertia, k, drag, loss, amp, freq))))(ks)
-    assert float(jnp.nanmax(res.efficiency)) <= float(opt.efficiency) * (1 + 1e-12)
-    assert float(opt.reduced_stiffness) == pytest.approx(
-        k_star / (inertia * (2 * np.pi * freq) ** 2), rel=1e-12)
+    assert float(opt.reduced_stiffness) == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
+    assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
+    assert float(opt.gain) == pytest.approx(ref["gain"], rel=GAIN_RTOL if objective == "gain"
+                                            else LOCATION_RTOL)
+    # Bennett's sqrt(1 + 4/N^2) assumes sinusoidal motion; the true maximiser is elsewhere
+    # (README: Bennett's K_hat is not the gain maximiser of the exact model).
+    assert abs(ref["stiffness"] - float(opt.bennett_reduced_stiffness)) > 0.05
+
+
+def test_dimensional_optimal_stiffness_against_scipy_maximiser():
+    a = _reference("dimensional", "series", "efficiency")
+    ref, p = a["reference"], a["params"]
+    opt = optimal_stiffness_jit(sw.SeriesSpringWing(**{**p, "stiffness": 1.0}), "efficiency")
+    assert bool(opt.converged)
+    assert float(opt.stiffness) == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
+    assert float(opt.reduced_stiffness) == pytest.approx(ref["reduced_stiffness"],
+                                                         rel=LOCATION_RTOL)
+    assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
 
 
 @jax.jit
@@ -90,3 +89,21 @@ def test_minimum_gradient_is_a_true_minimum():
 def test_bad_objective():
     with pytest.raises(ValueError, match="objective"):
         optimal_stiffness(sw.NondimensionalSeries(3.0, 1.0, 0.1), "speed")
+
+
+def test_efficiency_gradient_against_scipy_differences():
+    """`efficiency_gradient` (d eta / dN, d eta / dK_hat) at the fixture's non-dimensional series
+    derivative points, against central differences of the scipy reference (error estimate
+    stored with them; `test_gradients_reference.py` explains it)."""
+    points = {p["index"]: p for p in load()["points"]}
+    entries = [e for e in load()["derivatives"]
+               if (e["form"], e["kind"]) == ("nondimensional", "series")]
+    for index in sorted({e["index"] for e in entries}):
+        p = points[index]["params"]
+        grad, _ = _gradient_and_hvp(jnp.array(p["weis_fogh"]), jnp.array(p["reduced_stiffness"]),
+                                    jnp.array(p["loss"]))
+        for j, name in enumerate(("weis_fogh", "reduced_stiffness")):
+            ref = next(e for e in entries if e["index"] == index and e["parameter"] == name)
+            ref = ref["efficiency"]
+            tol = 3 * ref["error"] + 1e-7 * abs(ref["value"])
+            assert abs(float(grad[j]) - ref["value"]) <= tol, (index, name)

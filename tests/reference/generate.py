@@ -36,6 +36,12 @@ a few points of each kind are central differences of this reference with relativ
 `h, 2h, 4h`; the stored value is the Richardson extrapolation of the `h` and `2h` differences,
 and its error estimate the difference from the same extrapolation of `2h, 4h` plus the
 reference's own error amplified by `1/h`.
+
+Analyses (`analyses`): the resonance (maximum of the gain over frequency, half-maximum
+frequencies, Q) and optimal springs (maximum of gain or efficiency over the stiffness) of a few
+systems, each a root of the central-difference derivative of this reference (relative step 1e-4:
+truncation and noise both about 1e-8 relative in the location) by `scipy.optimize.brentq`, and
+half-maxima by `brentq` on the reference gain itself.
 """
 
 import argparse
@@ -375,6 +381,86 @@ DERIVATIVE_POINTS = {("dimensional", "series"): [1, 5, 6], ("dimensional", "para
                      ("nondimensional", "parallel"): [6, 7, 9]}
 
 
+# --- analyses: scipy maximisers over this reference --------------------------------------------
+
+def _stationary(fn, lo, hi, h_rel=1e-4):
+    """Root of the central-difference derivative of `fn` (relative step `h_rel`) in `[lo, hi]`,
+    bracketed by a coarse scan; brentq to 1e-14. Returns `(x, fn(x))`."""
+    from scipy.optimize import brentq
+
+    def derivative(x):
+        h = h_rel * x
+        return (fn(x + h) - fn(x - h)) / (2 * h)
+
+    grid = np.geomspace(lo, hi, 13)
+    values = [fn(x) for x in grid]
+    i = int(np.clip(np.argmax(values), 1, len(grid) - 2))
+    x = brentq(derivative, grid[i - 1], grid[i + 1], xtol=1e-14 * grid[i], rtol=1e-14)
+    return x, fn(x)
+
+
+PAPER_SYSTEM = dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1,
+                    motor_amplitude=math.radians(30.0))
+ANALYSES = [
+    # Resonance of the README's series system (frequency ignored), and one whose peak gain is
+    # below 2, so that the gain never falls to half its peak below resonance (Q undefined).
+    dict(analysis="resonance", params=PAPER_SYSTEM),
+    dict(analysis="resonance", params=dict(PAPER_SYSTEM, drag=8e-3, motor_amplitude=1.0)),
+    # Optimal springs: non-dimensional series (reduced stiffness ignored), and the README's
+    # dimensional system at 1 Hz (stiffness ignored).
+    dict(analysis="optimal", objective="efficiency", form="nondimensional", kind="series",
+         params=dict(weis_fogh=3.0, loss=0.1)),
+    dict(analysis="optimal", objective="gain", form="nondimensional", kind="series",
+         params=dict(weis_fogh=3.0, loss=0.1)),
+    dict(analysis="optimal", objective="efficiency", form="nondimensional", kind="parallel",
+         params=dict(weis_fogh=3.0, loss=0.1)),
+    dict(analysis="optimal", objective="efficiency", form="dimensional", kind="series",
+         params=dict(PAPER_SYSTEM, frequency=1.0)),
+]
+
+
+def job_analysis(spec):
+    from scipy.optimize import brentq
+
+    t = time.time()
+    p = spec["params"]
+    if spec["analysis"] == "resonance":
+        def gain(f):
+            return solve("dimensional", "series", dict(p, frequency=f))["gain"]
+
+        f_n = math.sqrt(p["stiffness"] / p["inertia"]) / (2 * math.pi)
+        f_r, peak = _stationary(gain, 0.1 * f_n, 2.0 * f_n)
+        out = dict(resonant_frequency=f_r, peak_gain=peak, natural_frequency=f_n)
+        upper = brentq(lambda f: gain(f) - peak / 2, f_r, 20 * f_n, xtol=1e-14 * f_r,
+                       rtol=1e-14)
+        out["upper_frequency"] = upper
+        # Below resonance the gain tends to 1 as f -> 0: a lower half-maximum exists iff the
+        # gain at a low frequency (0.05 f_n, where it is within 0.3% of 1) is below half the peak.
+        low = 0.05 * f_n
+        if gain(low) < peak / 2:
+            lower = brentq(lambda f: gain(f) - peak / 2, low, f_r, xtol=1e-14 * f_r, rtol=1e-14)
+            out.update(lower_frequency=lower, quality_factor=f_r / (upper - lower))
+        else:
+            out.update(lower_frequency=None, quality_factor=None, gain_at_low=gain(low))
+    else:
+        form, kind, obj = spec["form"], spec["kind"], spec["objective"]
+        if form == "nondimensional":
+            def value(k):
+                return solve(form, kind, dict(p, reduced_stiffness=k))[obj]
+            lo, hi = 0.3, 3.0
+        else:
+            def value(k):
+                return solve(form, kind, dict(p, stiffness=k))[obj]
+            w = 2 * math.pi * p["frequency"]
+            lo, hi = 0.3 * p["inertia"] * w**2, 3.0 * p["inertia"] * w**2
+        x, best = _stationary(value, lo, hi)
+        ref = solve(form, kind, dict(p, **{("reduced_stiffness" if form == "nondimensional"
+                                            else "stiffness"): x}))
+        out = dict(stiffness=x, value=best, gain=ref.get("gain"), efficiency=ref["efficiency"],
+                   reduced_stiffness=ref["reduced_stiffness"])
+    return dict(spec, reference=out, seconds=time.time() - t)
+
+
 # --- work units ----------------------------------------------------------------------------
 
 OBSERVABLES = ("gain", "phase", "efficiency", "amplitude", "work_aero", "work_structural",
@@ -416,7 +502,21 @@ def main():
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--limit", type=int, default=None, help="first points only (testing)")
     parser.add_argument("--no-derivatives", action="store_true")
+    parser.add_argument("--analyses-only", action="store_true",
+                        help="recompute only the analyses, keeping the stored points")
     args = parser.parse_args()
+    if args.analyses_only:
+        with open(OUT) as f:
+            doc = json.load(f)
+        t0 = time.time()
+        with ProcessPoolExecutor(args.workers) as pool:
+            analyses = list(pool.map(job_analysis, ANALYSES))
+        doc["analyses"] = [{k: v for k, v in a.items() if k != "seconds"} for a in analyses]
+        doc["analyses_seconds"] = time.time() - t0
+        with open(OUT, "w") as f:
+            json.dump(doc, f, indent=1)
+        print(f"{len(analyses)} analyses, {time.time() - t0:.0f} s", file=sys.stderr)
+        return
     points = point_set()[: args.limit]
     for i, p in enumerate(points):
         p["index"] = i
@@ -448,6 +548,9 @@ def main():
                 raw[(index, name, h_rel)] = out
                 print(f"derivative point {index} {name} h={h_rel:g}", file=sys.stderr,
                       flush=True)
+        analyses = list(pool.map(job_analysis, ANALYSES)) if args.limit is None else []
+        for a in analyses:
+            print(f"analysis {a['analysis']} {a['seconds']:.0f} s", file=sys.stderr, flush=True)
     by_index = {r["index"]: r for r in results}
     stated = {}
     for r in results:
@@ -487,6 +590,7 @@ def main():
         points=[{k: r[k] for k in ("index", "form", "kind", "params", "reference", "error")}
                 for r in results],
         derivatives=derivatives,
+        analyses=[{k: v for k, v in a.items() if k != "seconds"} for a in analyses],
     )
     with open(OUT if args.limit is None else OUT + ".partial", "w") as f:
         json.dump(doc, f, indent=1)

@@ -1,0 +1,88 @@
+"""The numbers the README prints are the numbers the package prints.
+
+The README's Python example is run as written and its printed values compared with those in its
+`# ...` comment; the `springwing resonance` command of its command-line section is run as written
+and compared with the values the text after it reports. Both are parsed from README.md, so an
+edit of the README or a change of the engine that breaks them fails here. A value written with
+d decimals must agree to half a unit in its last place.
+"""
+
+import contextlib
+import io
+import json
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+from helpers import cli
+
+README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+
+
+def _agrees(value, written):
+    decimals = len(written.split(".")[1]) if "." in written else 0
+    return abs(float(value) - float(written)) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache_in_tmp(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
+    yield
+    mp.undo()
+
+
+def test_python_example_prints_the_readme_numbers():
+    block = re.search(r"```python\n(.*?)```", README, re.S)
+    assert block, "README.md has no ```python block"
+    code = block.group(1)
+    printed = re.search(r"^print\(.*\)\s*#\s*([-0-9.e ]+)$", code, re.M)
+    assert printed, "the README example has no `print(...)  # numbers` line"
+    written = printed.group(1).split()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    values = out.getvalue().split()
+    assert len(values) == len(written), (values, written)
+    for value, expected in zip(values, written):
+        assert _agrees(value, expected), (value, expected)
+
+
+def _command(name):
+    """The first `springwing NAME ...` command of the README's shell blocks, continuation lines
+    joined, as an argument list."""
+    for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+        joined = block.replace("\\\n", " ")
+        for line in joined.splitlines():
+            line = line.split(" #")[0].strip()
+            if line.startswith(f"springwing {name} "):
+                return shlex.split(line)[1:]
+    raise AssertionError(f"README.md shows no `springwing {name}` command")
+
+
+def test_resonance_command_reports_the_readme_numbers(capsys):
+    argv = _command("resonance")
+    assert "--json" in argv
+    code, out, err = cli(argv, capsys)
+    assert code == 0, err
+    got = json.loads(out)
+    para = re.search(r"The `resonance` command above reports(.*?)\n\n", README, re.S)
+    assert para, "README.md: the paragraph on the resonance command's output is missing"
+    text = para.group(1)
+    # `name = value` pairs of the output; `Q = 0.18 N + 1.11` is the paper's fit, not output.
+    reported = {k: v for k, v in re.findall(r"`(\w+) = ([0-9.]+)", text) if k != "Q"}
+    assert {"resonant_frequency", "peak_gain", "quality_factor"} <= set(reported), reported
+    for key, written in reported.items():
+        assert _agrees(got[key], written), (key, got[key], written)
+    # The paper's Q fit at the resonant N, and the paper's polynomial estimator.
+    fit = re.search(r"gives ([0-9.]+) at the resonant\s+`N = ([0-9.]+)`", text)
+    assert fit, text
+    assert _agrees(got["quality_factor_paper_fit"], fit.group(1))
+    assert _agrees(got["weis_fogh"], fit.group(2))
+    poly = re.search(r"nearest the peak\): ([0-9.]+) Hz", text)
+    assert poly, text
+    assert _agrees(got["polyfit_resonant_frequency"], poly.group(1))
+    width = re.search(r"only ([0-9.]+) Hz wide at half maximum", text)
+    assert width, text
+    assert _agrees(got["upper_frequency"] - got["lower_frequency"], width.group(1))
