@@ -13,6 +13,9 @@ from ._drives import AmplitudeStep as AmplitudeStep
 from ._drives import Constant as Constant
 from ._drives import FrequencyStep as FrequencyStep
 from ._drives import LinearRamp as LinearRamp
+from ._flow_steady import FlowSteadyState as FlowSteadyState
+from ._flow_steady import flow_steady_state as flow_steady_state
+from ._flow_steady import flow_steady_state_jit as flow_steady_state_jit
 from ._plant import Flow as Flow
 from ._simulate import Transient as Transient
 from ._simulate import TransientConfig as TransientConfig
