@@ -49,3 +49,33 @@ def test_flow_steady_state_against_a_long_transient():
     b = float(run.fourier_cos[-1] - run.fourier_cos[-2]) / np.pi
     amp = WING[4] * np.hypot(a, b)
     assert abs(amp / float(r.wing_amplitude) - 1) < 1e-7
+
+
+POINT = ["point", "--inertia", 11.5e-3, "--stiffness", 0.416, "--drag", 1.07e-3, "--loss", 0.1,
+         "--motor-amplitude", 30, "--frequency", 1]
+
+
+def test_cli_point_in_flow_matches_the_api(capsys):
+    import json
+
+    from helpers import cli
+
+    code, out, _ = cli(POINT + ["--flow-speed", 0.3, "--flow-radius", RADIUS, "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    r = _solved(0.3)
+    for key in ("wing_amplitude", "stroke_offset", "efficiency", "flow_ratio"):
+        np.testing.assert_allclose(data[key], float(getattr(r, key)), rtol=1e-9)
+
+
+def test_cli_flow_bad_input_exits_2(capsys):
+    from helpers import assert_one_line_error, cli
+
+    for extra, fragment in (
+        (["--flow-speed", 0.3, "--flow-radius", 0], "--flow-radius"),
+        (["--flow-speed", 0.3], "--flow-radius"),
+    ):
+        assert_one_line_error(*cli(POINT + extra, capsys), fragment)
+    code, out, err = cli(["point", "--weis-fogh", 3, "--reduced-stiffness", 1.2, "--loss", 0.1,
+                          "--flow-speed", 0.3, "--flow-radius", 0.07], capsys)
+    assert_one_line_error(code, out, err, "--flow-speed")

@@ -104,3 +104,44 @@ def step(
                    + " ".join(f"{a:.6g}" for a in amps[:12]) + (" ..." if len(amps) > 12 else ""))
     if not out["converged"]:
         typer.echo("warning: a steady state or the transient failed; results are NaN", err=True)
+
+
+def point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json):
+    """`springwing point ... --flow-speed U --flow-radius R`: the full-period steady state in an
+    external flow (`springwing_jax.dynamics.flow_steady_state`)."""
+    import math
+
+    if flow_speed is None or flow_radius is None:
+        raise UserError("--flow-speed and --flow-radius go together")
+    if form != "dimensional":
+        raise UserError("--flow-speed needs a dimensional system (the flow ratio depends on "
+                        "the wing amplitude in radians)")
+    if not math.isfinite(flow_speed):
+        raise UserError(f"--flow-speed must be finite, got {flow_speed!r}")
+    if not (flow_radius > 0 and math.isfinite(flow_radius)):
+        raise UserError(f"--flow-radius must be positive, got {flow_radius!r}")
+    import jax.numpy as jnp
+
+    from .. import dynamics
+    from ._common import enable_compilation_cache
+
+    enable_compilation_cache()
+    flow = dynamics.Flow(jnp.asarray(flow_speed, dtype=float),
+                         jnp.asarray(flow_radius, dtype=float))
+    r = dynamics.flow_steady_state_jit(system, flow)
+    out = {"model": model, "form": form, **values, "flow_speed": flow_speed,
+           "flow_radius": flow_radius}
+    for name in ("wing_amplitude", "phase", "stroke_offset", "gain", "efficiency",
+                 "work_aero", "work_motor_net", "work_motor_positive", "flow_ratio",
+                 "residual"):
+        if name == "gain" and model != "series":
+            continue
+        out[name] = float(getattr(r, name))
+    out["converged"] = bool(r.converged)
+    units = {"wing_amplitude": "rad", "phase": "rad", "stroke_offset": "rad",
+             "work_aero": "J", "work_motor_net": "J", "work_motor_positive": "J",
+             "flow_speed": "m/s", "flow_radius": "m"}
+    emit(out, as_json, f"springwing point: {model} system in a flow", units)
+    if not out["converged"]:
+        typer.echo("warning: the steady state in the flow did not converge; results are NaN",
+                   err=True)

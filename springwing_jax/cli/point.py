@@ -38,12 +38,20 @@ def point(
     weis_fogh: WeisFoghOpt = None,
     reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
     steps: StepsOpt = 16,
+    flow_speed: Annotated[F, typer.Option(help="External flow speed U (m/s) at the wing.")]
+    = None,
+    flow_radius: Annotated[F, typer.Option(help="Radius r_f (m) where the flow is taken.")]
+    = None,
     as_json: JsonOpt = False,
 ):
     """Solve one operating point on its exact periodic steady state and print the observables."""
     form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
                                  torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
     system = build_model(model, form, values)  # validated; the exported function rebuilds it
+    if flow_speed is not None or flow_radius is not None:
+        from .dynamics import point_in_flow
+
+        return point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
     config = solver_config(steps)
     from .._exported import exported_point
     from .._observable import observables
