@@ -87,7 +87,8 @@ def assert_same_results(a, b):
 
 
 def done_markers(out):
-    return {int(p.name) for p in (_store.work_path(out) / "done").iterdir()}
+    """Chunks marked done (a `N.tmp` is a marker a killed run had not finished writing)."""
+    return {int(p.name) for p in (_store.work_path(out) / "done").iterdir() if p.name.isdigit()}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -600,7 +601,7 @@ def test_kill_9_then_resume(tmp_path, spy_solve_chunk):
                                 env=os.environ.copy())
     try:
         deadline = time.monotonic() + 300
-        while not (done.is_dir() and any(done.iterdir())):
+        while not (done.is_dir() and any(p.name.isdigit() for p in done.iterdir())):
             assert proc.poll() is None, f"sweep exited early:\n{log.read_text()}"
             assert time.monotonic() < deadline, "no chunk finished within 300 s"
             time.sleep(0.005)
@@ -609,6 +610,9 @@ def test_kill_9_then_resume(tmp_path, spy_solve_chunk):
         proc.kill()
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
+    # The kernel released the lock with the process: no stale lock is left.
+    assert (_store.work_path(out) / "lock").exists()
+    assert _store.lock_holder(_store.work_path(out)) is None
     markers = done_markers(out)
     assert 1 <= len(markers) < total, f"{len(markers)} of {total} chunks marked at the kill"
     assert not out.exists()
@@ -684,3 +688,14 @@ def test_nondimensional_sweep_writes_zarr(tmp_path):
     np.testing.assert_allclose(got, float(r.efficiency), rtol=1e-12)
     np.testing.assert_allclose(ds.forcing_amplitude.sel(weis_fogh=3.0, reduced_stiffness=1.2),
                                float(r.forcing_amplitude), rtol=1e-12)
+
+
+def test_zarr_output_where_no_point_converges(tmp_path):
+    """Undamped points at resonance have no steady state: every value is the arrays' fill value
+    (NaN, False, 0), for which Zarr writes no chunk file; the output is still complete."""
+    spec = parse_sweep(tomllib.loads(sweep_toml({"drag": "[0.0]", "loss": "[0.0]",
+                                                 "motor_amplitude": "[20.0, 50.0]",
+                                                 "frequency": f"[{F_RESONANT!r}]"})))
+    ds = run_sweep(spec, tmp_path / "none.zarr", progress=False)
+    assert not bool(ds.converged.any()) and bool(ds.efficiency.isnull().all())
+    assert_same_results(ds, run_sweep(spec, progress=False))

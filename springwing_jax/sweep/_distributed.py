@@ -2,8 +2,9 @@
 
 Each task solves one chunk on a worker (the jitted chunk function is compiled once per worker
 process and cached) and returns numpy arrays; the client writes each result to the work store as
-it arrives, so only one process ever writes and resumption works exactly as in-process. A worker
-that dies takes its running tasks with it; the scheduler reruns them on another worker.
+it arrives, so only one process ever writes (the client, holding the output's lock) and
+resumption works exactly as in-process. A worker that dies takes its running tasks with it; the
+scheduler reruns them on another worker. SIGINT/SIGTERM stop the client between results.
 
 On a SLURM cluster, start the cluster with dask-jobqueue and pass its address:
 

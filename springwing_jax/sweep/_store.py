@@ -15,10 +15,12 @@ A chunk's data file is fsynced, and its directory entry too, before its marker i
 a temporary name, fsynced, renamed, and the `done/` directory fsynced): a marker on disk always
 means that chunk's data is on disk. A sweep stopped at any moment (power loss and `kill -9`
 included) keeps every marked chunk; `--resume` recomputes the unmarked ones and any whose data no
-longer matches its marker's checksums (a torn or truncated file). When every chunk is done, the
-final N-D Dataset is written block by block (never assembled in memory) to `final.zarr` or
-`final.nc`, read back and checked against the markers, fsynced and renamed to `OUT`; then the
-work store is removed. The output therefore appears whole and checked, or not at all.
+longer matches its marker's checksums (a torn or truncated file). The final N-D Dataset is
+written block by block, never assembled in memory: a Zarr output while the sweep runs (each
+block as soon as its chunks are stored, made only from chunk data that matches its markers, read
+back and compared bit for bit, fsynced); a netCDF output when every chunk is done (then read
+back whole and checked against the markers). It is renamed to `OUT` in one step, and the work
+store removed. The output therefore appears whole and checked, or not at all.
 
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
@@ -38,6 +40,7 @@ import dask
 import dask.array as da
 import numpy as np
 import xarray as xr
+import zarr
 
 from .. import __version__
 from .._parameters import UNITS
@@ -605,8 +608,6 @@ class FinalZarr:
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
-        import zarr
-
         remove(self.path)
         spec = self.store.spec
         empty = {n: da.empty(spec.shape, chunks=self.chunks, dtype=d)
@@ -655,13 +656,14 @@ class FinalZarr:
             if not _same_bits(array[sl], values):
                 raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
                                             f"{start}:{stop} differs from its stored chunks")
-            # Durable now, in the background: the chunk file and the folders above it.
-            key = [str(x.start // c) for x, c in zip(sl, self.chunks)]
+            # Durable now, in the background: the chunk file and the folders above it. (Zarr
+            # writes no file for a block that is all fill value: nothing to sync then.)
+            key = [str(x.start // self.chunks[d]) for d, x in enumerate(sl)]
             path = self.path / name / "c" / Path(*key) if key else self.path / name / "c"
-            _fsync_tree(path)
-            for parent in path.parents:
-                fsync_dir(parent)
-                if parent == self.path / name:
+            for target in (path, *path.parents):
+                if target.exists():
+                    _fsync_tree(target) if target == path else fsync_dir(target)
+                if target == self.path / name:
                     break
 
     def finish(self):
