@@ -128,26 +128,26 @@ def exported_resonance(config=SolverConfig(), cache_dir=None):
     return fn
 
 
-def exported_optimum(form, objective, config=SolverConfig(), cache_dir=None):
-    """`(values (dict, user units), bounds) -> dict` of every `StiffnessOptimum` observable
-    (floats; flags as 0/1) for a series system of `form` (`"dimensional"`: its stiffness is
-    ignored; `"nondimensional"`: its reduced stiffness is ignored). The bounds are an input of
-    the exported function, so one export serves every search interval."""
+def exported_optimum(form, objective, bounds, config=SolverConfig(), cache_dir=None):
+    """`values (dict, user units) -> dict` of every `StiffnessOptimum` observable (floats;
+    flags as 0/1) for a series system of `form` (`"dimensional"`: its stiffness is ignored;
+    `"nondimensional"`: its reduced stiffness is ignored), searched over `bounds` (Python
+    floats, part of the key: one export per search interval)."""
     from ._optimise import StiffnessOptimum, optimal_stiffness
 
     names = parameter_names("series", form)
     keys = tuple(observables(StiffnessOptimum))
+    bounds = (float(bounds[0]), float(bounds[1]))
 
     def run(x):
-        system = make_model("series", form, dict(zip(names, x[:-2])))
-        res = optimal_stiffness(system, objective, config, bounds=(x[-2], x[-1]))
+        system = make_model("series", form, dict(zip(names, x)))
+        res = optimal_stiffness(system, objective, config, bounds=bounds)
         return jnp.stack(_fields(res, keys, x.dtype))
 
-    call = _cached("optimum", jax.jit(run), len(names) + 2,
-                   (form, objective, *config.to_dict().values()), cache_dir)
+    call = _cached("optimum", jax.jit(run), len(names),
+                   (form, objective, *bounds, *config.to_dict().values()), cache_dir)
 
-    def fn(values, bounds):
-        x = jnp.concatenate([_vector(values, names), jnp.asarray(bounds, dtype=jnp.float64)])
-        return dict(zip(keys, (float(v) for v in call(x))))
+    def fn(values):
+        return dict(zip(keys, (float(v) for v in call(_vector(values, names)))))
 
     return fn

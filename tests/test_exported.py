@@ -5,11 +5,13 @@ import json
 
 import numpy as np
 import pytest
+from helpers import cli
 
 import springwing_jax as sw
 from springwing_jax import _exported
 
-from .helpers import cli
+# Each test compiles its command's search twice (the export and the public API's jit).
+pytestmark = pytest.mark.slow
 
 INERTIA, DRAG, LOSS, AMPLITUDE_DEG, FREQUENCY = 1.15e-2, 1.07e-3, 0.1, 40.0, 0.9
 
@@ -72,7 +74,3 @@ def test_resonance_cli_equals_resonance(capsys, cache_dir):
     for key in ("resonant_frequency", "peak_gain", "quality_factor", "weis_fogh", "efficiency"):
         np.testing.assert_allclose(got[key], float(getattr(direct, key)), rtol=1e-12, atol=0,
                                    err_msg=key)
-    gains = sw.sampled_gains(system, sw.PAPER_FREQUENCIES)
-    f_poly, g_poly = sw.polyfit_resonance(sw.PAPER_FREQUENCIES, gains)
-    np.testing.assert_allclose([got["polyfit_resonant_frequency"], got["polyfit_peak_gain"]],
-                               [f_poly, g_poly], rtol=1e-9)

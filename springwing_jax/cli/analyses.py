@@ -114,8 +114,8 @@ def optimise(
 
     form = "nondimensional" if nondim else "dimensional"
     # The scan and the golden-section search, one exported, pre-traced function (as `point`).
-    res = exported_optimum(form, objective, config, enable_compilation_cache())(
-        values, (k_min, k_max))
+    res = exported_optimum(form, objective, (k_min, k_max), config,
+                           enable_compilation_cache())(values)
     if nondim:
         out = {"model": "series", "form": "nondimensional", "weis_fogh": weis_fogh,
                "loss": loss, "objective": objective}
