@@ -139,7 +139,9 @@ def run_mutant(mutant, cache_dir, keep=False):
         if mutant is not None:  # None: the unmutated baseline
             apply(tmp, *mutant[1:])
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([str(tmp), str(ROOT)]
+        # The copy first on the path: the working directory of the runs (which Python puts
+        # before everything, the editable install of the checkout included) and PYTHONPATH.
+        env["PYTHONPATH"] = os.pathsep.join([str(tmp)]
                                             + [p for p in [env.get("PYTHONPATH")] if p])
         env["JAX_COMPILATION_CACHE_DIR"] = str(cache_dir)
         env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
@@ -147,14 +149,15 @@ def run_mutant(mutant, cache_dir, keep=False):
         # A throwaway cache for the CLI's exported functions and Typer's state.
         env["XDG_CACHE_HOME"] = str(tmp / "xdg-cache")
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:xdist", "-p",
-               "no:cacheprovider", "-o", "addopts=", *FAST]
+               "no:cacheprovider", "-o", "addopts=", "--rootdir", str(ROOT), "-c",
+               str(ROOT / "pyproject.toml"), *(str(ROOT / t) for t in FAST)]
         t0 = time.time()
-        proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
         seconds = time.time() - t0
         # Make sure the copy, not the checkout, was the package under test.
         probe = subprocess.run([sys.executable, "-c",
                                 "import springwing_jax, sys; print(springwing_jax.__file__)"],
-                               cwd=ROOT, env=env, capture_output=True, text=True)
+                               cwd=tmp, env=env, capture_output=True, text=True)
         if not probe.stdout.strip().startswith(str(tmp)):
             raise RuntimeError(f"the mutant copy was not imported: {probe.stdout} {probe.stderr}")
         failed = [line for line in proc.stdout.splitlines() if line.startswith("FAILED")
