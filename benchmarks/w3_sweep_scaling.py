@@ -22,7 +22,8 @@ solver replaced by a stand-in that returns at once (1e8 real points take hours o
 peak memory must stay flat in the grid size because nothing grid-sized is ever held in memory.
 
 Targets: end to end >= 80% of the in-process rate at 1e5 and 1e6 points (start-up apart at
-1e5, included at 1e6); peak RSS flat (<= 1.25x from the smallest to the largest sweep).
+1e5, included at 1e6); peak RSS flat (<= 1.25x from the smallest to the largest sweep, and
+from the stand-in's 1e5 to its 1e8 points).
 """
 
 import json
@@ -242,6 +243,7 @@ def run(ctx):
             one(n, form, "warm")
     if large:
         one(10_000_000, "nondimensional", "warm")
+        one(100_000, "nondimensional", "warm", standin=True)  # the stand-in's own baseline
         one(100_000_000, "nondimensional", "warm", standin=True)
 
     rows, targets = [], []
@@ -270,14 +272,19 @@ def run(ctx):
                     f"W3 1e6 {r['form']} end to end / in-process, start-up included", ">= 0.80",
                     r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8))
     real = [r for r in runs if r["cache"] == "warm" and not r["standin"]]
-    peaks = [r["peak_rss_mib"] for r in runs if r["cache"] == "warm"]
+    peaks = [r["peak_rss_mib"] for r in real]
     flat = max(peaks) / min(peaks) if peaks else None
     if not quick:
-        span = f"{min(r['points'] for r in real):,}..{max(r['points'] for r in runs):,}"
+        span = f"{min(r['points'] for r in real):,}..{max(r['points'] for r in real):,}"
         targets.append(target(f"W3 peak RSS flat in grid size (max/min over {span} points)",
                               "<= 1.25", flat, flat <= 1.25))
+    standin = [r["peak_rss_mib"] for r in runs if r["standin"]]
+    flat_standin = max(standin) / min(standin) if len(standin) > 1 else None
+    if flat_standin is not None:
+        targets.append(target("W3 memory-only: peak RSS at 1e8 / at 1e5 points (stand-in "
+                              "solver)", "<= 1.25", flat_standin, flat_standin <= 1.25))
     details = dict(runs=runs, chunk_size=chunk or "default", peak_rss_ratio_max_min=flat,
-                   large=large)
+                   peak_rss_ratio_standin=flat_standin, large=large)
     return dict(rows=rows, details=details, targets=targets)
 
 
