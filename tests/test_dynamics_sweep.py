@@ -19,6 +19,9 @@ analysis = "step_response"
 weis_fogh = [1.5, 8.0]
 reduced_stiffness = 1.1
 loss = 0.1
+
+[output]
+chunk_size = 2  # no padding to the analyses' default 64 points: the test stays short
 """
 
 
