@@ -136,7 +136,7 @@ def _step_sweep(ctx, rows, targets, details):
 def _hot_path(ctx, rows, targets, details):
     shape = MAP_QUICK_SHAPE if ctx.quick else MAP_SHAPE
     fields = efficiency_map(shape)
-    stride = 1 if ctx.quick else 10  # 1e4 of the 1e5 W2 points: diffeqsolve is slow
+    stride = 1 if ctx.quick else 50  # 2,000 of the 1e5 W2 points: diffeqsolve is slow
     model = nondimensional_model({k: v[::stride] for k, v in fields.items()})
     n = int(model.weis_fogh.shape[0])
     cfg = sw.SolverConfig()
