@@ -610,10 +610,13 @@ class FinalZarr:
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
         remove(self.path)
         spec = self.store.spec
-        empty = {n: da.empty(spec.shape, chunks=self.chunks, dtype=d)
+        # One lazy, never computed, dask chunk per variable (a graph of one task per block would
+        # cost memory in proportion to the grid); the Zarr chunks are set by the encoding.
+        empty = {n: da.empty(spec.shape, chunks=spec.shape, dtype=d)
                  for n, d in self.store.variables.items()}
+        encoding = {n: {"chunks": self.chunks} for n in empty} if spec.shape else None
         dataset(spec, empty).to_zarr(str(self.path), mode="w", consolidated=False,
-                                     compute=False)
+                                     compute=False, encoding=encoding)
         self.group = zarr.open_group(str(self.path), mode="r+")
         _fsync_tree(self.path)  # the layout and the coordinates
         self.chunk_done(*done)
