@@ -165,6 +165,7 @@ def test_python_optimal_parallel_against_scipy():
     assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
 
 
+@pytest.mark.slow  # compiles exact second derivatives twice (sweep and API): minutes
 def test_sweep_minimum_gradient_against_python_api():
     ds = _sweep(dict(model="series", form="nondimensional", analysis="minimum_gradient",
                      grid=dict(weis_fogh=[3.0], loss=[0.2])))
@@ -178,6 +179,7 @@ def test_sweep_minimum_gradient_against_python_api():
 # ------------------------------------------------------------------ CLI paths and machinery
 
 
+@pytest.mark.slow  # starts a local dask cluster
 def test_sweep_cli_workers(tmp_path, capsys):
     """`springwing sweep --workers 1`: the dask path gives the in-process numbers."""
     sweep = tmp_path / "tiny.toml"
