@@ -408,9 +408,11 @@ def test_permission_denied(tmp_path, monkeypatch, capsys, big_file, big_referenc
     code, stdout, err = cli(["sweep", big_file, "--out", out, "--no-progress"], capsys)
     monkeypatch.setattr(os, "open", real_open)
     assert code == 1, err
-    assert one_error_line(err) == (
-        f"springwing: error: cannot write {chunk_files[3]}: Permission denied; 3 of "
-        f"{N_CHUNKS} chunks are saved in {out}.partial: fix this and run again with --resume")
+    m = re.fullmatch(
+        rf"springwing: error: cannot write {re.escape(str(chunk_files[3]))}: Permission denied; "
+        rf"(\d+) of {N_CHUNKS} chunks are saved in {re.escape(str(out))}\.partial: fix this and "
+        r"run again with --resume", one_error_line(err))
+    assert m and int(m[1]) == len(markers(out)) == 3, err
     assert_same_results(run_sweep(load_sweep(big_file), out, resume=True, progress=False),
                         big_reference)
 
