@@ -2,8 +2,9 @@
 
 import os
 import shutil
-import warnings
 from pathlib import Path
+
+from ..sweep._store import write_dataset as _write
 
 DATASET_SUFFIXES = (".zarr", ".nc")
 
@@ -49,12 +50,4 @@ def atomic_write(out, write):
 
 def write_dataset(ds, out):
     """Write a Dataset to `out` (`.zarr` or `.nc`) atomically."""
-    def write(tmp):
-        if Path(out).suffix == ".zarr":
-            ds.to_zarr(str(tmp), mode="w", consolidated=False)
-        else:
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message="endian-ness")
-                ds.to_netcdf(str(tmp))
-
-    atomic_write(out, write)
+    atomic_write(out, lambda tmp: _write(ds, tmp, zarr_store=Path(out).suffix == ".zarr"))

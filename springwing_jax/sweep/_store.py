@@ -418,6 +418,17 @@ class WorkStore:
         return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
 
+def write_dataset(ds, path, *, zarr_store):
+    """Write `ds` to `path` as Zarr (`zarr_store`) or netCDF: the one place results are
+    serialised (sweeps and measured trials alike)."""
+    if zarr_store:
+        ds.to_zarr(str(path), mode="w", consolidated=False)
+    else:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="endian-ness")
+            ds.to_netcdf(str(path))
+
+
 def fingerprint(spec):
     """What a work store is a store of: `--resume` continues only the same sweep."""
     return json.dumps({"sweep": spec.to_dict(), "version": __version__,
@@ -695,12 +706,7 @@ def finalize(store, out, final=None):
         ds = _lazy_dataset(store)
         # One block at a time: memory is bounded by a block, whatever the grid size.
         with dask.config.set(scheduler="synchronous"):
-            if out.suffix == ".zarr":
-                ds.to_zarr(str(tmp), mode="w", consolidated=False)
-            else:
-                with warnings.catch_warnings():
-                    warnings.filterwarnings("ignore", message="endian-ness")
-                    ds.to_netcdf(str(tmp))
+            write_dataset(ds, tmp, zarr_store=out.suffix == ".zarr")
         _check_final(store, tmp)
         _fsync_tree(tmp)
         remove(out)
