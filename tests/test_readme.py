@@ -70,8 +70,9 @@ def test_resonance_command_reports_the_readme_numbers(capsys):
     para = re.search(r"The `resonance` command above reports(.*?)\n\n", README, re.S)
     assert para, "README.md: the paragraph on the resonance command's output is missing"
     text = para.group(1)
-    # `name = value` pairs of the output; `Q = 0.18 N + 1.11` is the paper's fit, not output.
-    reported = {k: v for k, v in re.findall(r"`(\w+) = ([0-9.]+)", text) if k != "Q"}
+    # `output_name = value` pairs (snake_case: `Q = 0.18 N + 1.11` is the paper's fit and
+    # `N = 5.26` is checked below against `weis_fogh`).
+    reported = {k: v for k, v in re.findall(r"`(\w+) = ([0-9.]+)", text) if "_" in k}
     assert {"resonant_frequency", "peak_gain", "quality_factor"} <= set(reported), reported
     for key, written in reported.items():
         assert _agrees(got[key], written), (key, got[key], written)
