@@ -412,7 +412,9 @@ def test_permission_denied(tmp_path, monkeypatch, capsys, big_file, big_referenc
         rf"springwing: error: cannot write {re.escape(str(chunk_files[3]))}: Permission denied; "
         rf"(\d+) of {N_CHUNKS} chunks are saved in {re.escape(str(out))}\.partial: fix this and "
         r"run again with --resume", one_error_line(err))
-    assert m and int(m[1]) == len(markers(out)) == 3, err
+    # The writer thread keeps storing the chunks queued behind the failed one, so at least the
+    # three before it are saved; the message counts exactly what is on disk.
+    assert m and int(m[1]) == len(markers(out)) >= 3, err
     assert_same_results(run_sweep(load_sweep(big_file), out, resume=True, progress=False),
                         big_reference)
 
