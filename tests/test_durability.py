@@ -189,11 +189,14 @@ def test_sigint_in_process_keeps_chunks(tmp_path, monkeypatch, big_file):
             os.kill(os.getpid(), signal.SIGINT)
 
     monkeypatch.setattr(_store.WorkStore, "write_chunk", write_then_signal)
+    # The handler in force before the run (SIG_IGN where the test runner was started in the
+    # background by a non-interactive shell) must be the one in force after it.
+    before = signal.getsignal(signal.SIGINT)
     with pytest.raises(SweepInterrupted) as raised:
         run_sweep(spec, out, progress=False)
     assert raised.value.signum == signal.SIGINT
     assert 3 <= raised.value.done == len(markers(out)) < N_CHUNKS
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 # ---------------------------------------------------------------- damaged and torn chunks
