@@ -16,6 +16,9 @@ import math
 import os
 import pty
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import pytest
 from helpers import cli
 from reference import load
@@ -165,15 +168,21 @@ def test_python_optimal_parallel_against_scipy():
     assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
 
 
-@pytest.mark.slow  # compiles exact second derivatives twice (sweep and API): minutes
-def test_sweep_minimum_gradient_against_python_api():
+@pytest.mark.slow  # compiles exact second derivatives (once, in the sweep): a minute or two
+def test_sweep_minimum_gradient_is_a_true_minimum():
+    """The sweep's `minimum_gradient` analysis returns a true minimum of `|grad eta|` over
+    `K_hat` (checked with first derivatives only, so the Hessian is compiled once), and the
+    norm it reports is the norm of the gradient there."""
     ds = _sweep(dict(model="series", form="nondimensional", analysis="minimum_gradient",
                      grid=dict(weis_fogh=[3.0], loss=[0.2])))
-    api = sw.minimum_gradient_stiffness_jit(sw.NondimensionalSeries(3.0, 1.0, 0.2))
     point = ds.isel(weis_fogh=0, loss=0)
-    assert bool(api.converged)
-    assert float(point["reduced_stiffness"]) == pytest.approx(float(api.reduced_stiffness),
-                                                              rel=1e-12)
+    assert bool(point["converged"])
+    k = float(point["reduced_stiffness"])
+    grad = jax.jit(jax.vmap(
+        lambda kk: sw.efficiency_gradient(sw.NondimensionalSeries(3.0, kk, 0.2))))
+    norms = np.linalg.norm(np.asarray(grad(jnp.array([0.99 * k, k, 1.01 * k]))), axis=1)
+    assert norms[1] < norms[0] and norms[1] < norms[2], norms
+    assert float(point["gradient_norm"]) == pytest.approx(norms[1], rel=1e-9)
 
 
 # ------------------------------------------------------------------ CLI paths and machinery
