@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 import springwing_jax as sw
@@ -225,3 +226,14 @@ def _cli_main():
     from springwing_jax.cli import main
 
     return main
+
+
+def compile_cache_in_tmp(tmp_path_factory):
+    """Fixture body: point the CLI's persistent compilation cache (default ~/.cache) at pytest's
+    temporary folder for the module, and yield that folder. Subprocesses and dask workers read
+    the same folder, so a compilation one of them made is reused by the next (speed only)."""
+    cache = tmp_path_factory.getbasetemp() / "springwing-cache"
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SPRINGWING_CACHE_DIR", str(cache))
+    yield cache
+    mp.undo()

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli
+from helpers import cli, compile_cache_in_tmp
 from test_sweep import CHUNK, assert_same_results, sweep_toml
 
 from springwing_jax.sweep import (
@@ -41,14 +41,9 @@ BIG = {"motor_amplitude": "{ linspace = [10.0, 80.0, 15] }",
 N_CHUNKS = 60
 
 
-@pytest.fixture(scope="module", autouse=True)
-def cache_dir(tmp_path_factory):
-    """One compilation cache for this session's subprocesses (and the in-process CLI)."""
-    cache = tmp_path_factory.getbasetemp() / "springwing-cache"
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(cache))
-    yield cache
-    mp.undo()
+cache_dir = pytest.fixture(scope="module", autouse=True,
+                        name="cache_dir")(
+    compile_cache_in_tmp)
 
 
 @pytest.fixture(scope="module")

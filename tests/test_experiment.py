@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import cli, scipy_reference
+from helpers import cli, compile_cache_in_tmp, scipy_reference
 from scipy.integrate import solve_ivp
 
 import springwing_jax as sw
@@ -34,14 +34,9 @@ TRIALS = SWEEP + [d for d in ACCURACY if d not in SWEEP]
 DURATION, RATE = 20.0, 1000.0
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _compile_cache_in_tmp(tmp_path_factory):
-    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
-    temporary folder."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
-    yield
-    mp.undo()
+_compile_cache_in_tmp = pytest.fixture(scope="module", autouse=True,
+                        name="_compile_cache_in_tmp")(
+    compile_cache_in_tmp)
 
 
 def recorded_trial(amp_deg, frequency, rng):

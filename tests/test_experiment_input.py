@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import assert_one_line_error, cli
+from helpers import assert_one_line_error, cli, compile_cache_in_tmp
 
 import springwing_jax.experiment as ex
 
@@ -20,14 +20,9 @@ RIG = ["--inertia", "11.5e-3", "--stiffness", "0.416", "--drag", "1.07e-3", "--l
 NO_SIM = [*RIG, "--no-simulate"]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _compile_cache_in_tmp(tmp_path_factory):
-    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
-    temporary folder."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
-    yield
-    mp.undo()
+_compile_cache_in_tmp = pytest.fixture(scope="module", autouse=True,
+                        name="_compile_cache_in_tmp")(
+    compile_cache_in_tmp)
 
 
 def sine_trial(frequency=1.0, amplitude=30.0, gain=2.0, phase=-0.7, duration=8.0, rate=500.0):

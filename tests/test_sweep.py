@@ -24,7 +24,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_one_line_error, cli
+from helpers import assert_one_line_error, cli, compile_cache_in_tmp
 
 import springwing_jax as sw
 from springwing_jax.sweep import (
@@ -91,16 +91,9 @@ def done_markers(out):
     return {int(p.name) for p in (_store.work_path(out) / "done").iterdir() if p.name.isdigit()}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _compile_cache_in_tmp(tmp_path_factory):
-    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
-    temporary folder. Subprocesses and dask workers read the same folder, so a compilation one
-    of them made is reused by the next (speed only: the compiled code is the same)."""
-    cache = tmp_path_factory.getbasetemp() / "springwing-cache"
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(cache))
-    yield cache
-    mp.undo()
+_compile_cache_in_tmp = pytest.fixture(scope="module", autouse=True,
+                        name="_compile_cache_in_tmp")(
+    compile_cache_in_tmp)
 
 
 @pytest.fixture(scope="module")
