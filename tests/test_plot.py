@@ -1,4 +1,5 @@
-"""`springwing plot`: heatmaps of sweep results (PNG, PDF) and one-line errors for bad requests.
+"""`springwing plot`: heatmaps and line plots of sweep results (PNG, PDF) and one-line errors for
+bad requests.
 
 The results are a tiny real sweep with the same system, solver and chunk size as
 `test_sweep.py` (so, in one pytest process, the chunk function is compiled once for both):
@@ -170,4 +171,84 @@ def test_out_in_missing_folder(tmp_path, capsys, results):
     fig = tmp_path / "missing" / "fig.png"
     code, out, err = cli(["plot", results, *AXES, *SEL, "--out", fig], capsys)
     assert_one_line_error(code, out, err, "--out", "does not exist")
+    assert list(tmp_path.iterdir()) == []
+
+
+# Line plots: `--y` omitted.
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """What each saved figure held: one list of (x data, y data, label) per figure."""
+    import matplotlib.figure
+
+    figures = []
+    save = matplotlib.figure.Figure.savefig
+
+    def record(fig, *args, **kwargs):
+        figures.append([(line.get_xdata(), line.get_ydata(), line.get_label())
+                        for line in fig.axes[0].lines])
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", record)
+    return figures
+
+
+def test_line_plot_against_a_dimension(tmp_path, capsys, results, drawn):
+    """One line per motor amplitude, each the selected efficiency over frequency; the legend
+    names the value and its unit."""
+    fig = tmp_path / "lines.png"
+    code, _, err = cli(["plot", results, "--var", "efficiency", "--x", "frequency", *SEL,
+                        "--out", fig], capsys)
+    assert code == 0, err
+    assert_png(fig)
+    ds = open_results(results).sel(drag=1.07e-3, loss=0.1)
+    (lines,) = drawn
+    assert len(lines) == ds.sizes["motor_amplitude"]
+    for (xs, ys, label), amp in zip(lines, ds.motor_amplitude.values):
+        np.testing.assert_array_equal(xs, ds.frequency.values)
+        np.testing.assert_array_equal(ys, ds.efficiency.sel(motor_amplitude=amp).values)
+        assert label == f"motor_amplitude = {amp:g} {ds.motor_amplitude.attrs['units']}"
+
+
+def test_line_plot_against_a_variable(tmp_path, capsys, results, drawn):
+    """`--x weis_fogh` (a data variable): the line runs along the first free dimension
+    (motor_amplitude), one line per frequency."""
+    fig = tmp_path / "lines.pdf"
+    code, _, err = cli(["plot", results, "--var", "gain", "--x", "weis_fogh", *SEL,
+                        "--out", fig], capsys)
+    assert code == 0, err
+    assert fig.read_bytes()[:5] == b"%PDF-"
+    ds = open_results(results).sel(drag=1.07e-3, loss=0.1)
+    (lines,) = drawn
+    assert len(lines) == ds.sizes["frequency"]
+    for (xs, ys, _), f in zip(lines, ds.frequency.values):
+        np.testing.assert_array_equal(xs, ds.weis_fogh.sel(frequency=f).values)
+        np.testing.assert_array_equal(ys, ds.gain.sel(frequency=f).values)
+
+
+def test_line_plot_of_a_single_line(tmp_path, capsys, single_valued, drawn):
+    fig = tmp_path / "line.png"
+    code, _, err = cli(["plot", single_valued, "--var", "phase", "--x", "frequency",
+                        "--sel", "motor_amplitude=50", "--out", fig], capsys)
+    assert code == 0, err
+    assert_png(fig)
+    assert len(drawn[0]) == 1
+
+
+LINE_BAD = {
+    "unknown-var": (["--var", "lift", "--x", "frequency", *SEL], ["--var lift"]),
+    "unknown-x": (["--var", "gain", "--x", "time", *SEL], ["--x time", "neither"]),
+    "x-is-var": (["--var", "gain", "--x", "gain", *SEL], ["--x and --var"]),
+    "too-many-dims": (["--var", "gain", "--x", "frequency", "--sel", "drag=0"],
+                      ["too many dimensions", "loss, motor_amplitude"]),
+    "sel-on-x": (["--var", "gain", "--x", "frequency", *SEL, "--sel", "frequency=1"],
+                 ["--sel frequency"]),
+}
+
+
+@pytest.mark.parametrize("case", LINE_BAD)
+def test_bad_line_plot_request(tmp_path, capsys, results, case):
+    options, fragments = LINE_BAD[case]
+    code, out, err = cli(["plot", results, *options, "--out", tmp_path / "fig.png"], capsys)
+    assert_one_line_error(code, out, err, *fragments)
     assert list(tmp_path.iterdir()) == []

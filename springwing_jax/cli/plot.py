@@ -1,4 +1,4 @@
-"""`springwing plot`: heatmaps of sweep results."""
+"""`springwing plot`: heatmaps and line plots of sweep results."""
 
 from pathlib import Path
 from typing import Annotated
@@ -15,16 +15,19 @@ from ._common import (
 def plot(
     results: Annotated[Path, typer.Argument(help="Sweep results (.zarr or .nc).")],
     var: Annotated[str, typer.Option(help="Variable to draw.")] = "efficiency",
-    x: Annotated[str, typer.Option("--x", help="Dimension on the x axis.")] = "frequency",
-    y: Annotated[str, typer.Option("--y", help="Dimension on the y axis.")] = "motor_amplitude",
+    x: Annotated[str, typer.Option("--x", help=(
+        "Dimension on the x axis (of a line plot: a dimension or a variable)."))] = "frequency",
+    y: Annotated[str | None, typer.Option("--y", help=(
+        "Dimension on the y axis of a heatmap; omit it for a line plot of --var against --x, "
+        "one line per value of the remaining dimension."))] = None,
     sel: Annotated[list[str] | None, typer.Option(
         help="Fix another dimension, KEY=VALUE (nearest); repeatable.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Figure path (.png or .pdf).")] = Path(
         "figure.png"),
     overwrite: Annotated[bool, typer.Option(help="Replace an existing figure.")] = False,
 ):
-    """Heatmap of a 2-D slice of sweep results, with contours and a colour bar."""
-    from ..plot import PlotError, heatmap
+    """Heatmap of a 2-D slice of sweep results (with --y), or lines of --var against --x."""
+    from ..plot import PlotError, heatmap, line_plot
     from ..sweep import open_results
 
     if out.suffix.lower() not in (".png", ".pdf"):
@@ -40,7 +43,10 @@ def plot(
     except Exception as err:  # noqa: BLE001 - any unreadable store
         raise UserError(f"{results}: cannot open as sweep results ({type(err).__name__})") from None
     try:
-        heatmap(ds, var, x, y, out, sel=sel)
+        if y is None:
+            line_plot(ds, var, x, out, sel=sel)
+        else:
+            heatmap(ds, var, x, y, out, sel=sel)
     except PlotError as err:
         raise UserError(str(err)) from None
     typer.echo(f"wrote {out}", err=True)
