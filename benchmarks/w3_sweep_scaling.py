@@ -16,10 +16,17 @@ The in-process rate is measured right before each subprocess, in the same run, s
 holds on a shared, noisy machine where absolute rates do not. The compilation cache is a
 temporary folder: the smallest sweep fills it (the cold run), then every size runs warm.
 
-`SPRINGWING_W3_LARGE=1` adds a 1e7-point non-dimensional sweep and a memory-only check at 1e8
-points, which runs the real CLI, work store and block-by-block final Zarr store but with the
-solver replaced by a stand-in that returns at once (1e8 real points take hours on 2 cores):
-peak memory must stay flat in the grid size because nothing grid-sized is ever held in memory.
+`SPRINGWING_W3_LARGE=1` adds a 1e7-point non-dimensional sweep and the memory-only check;
+`SPRINGWING_W3_MEMORY=1` adds the memory-only check alone. It runs the real CLI, work store and
+block-by-block final Zarr store with the solver replaced by a stand-in that returns at once
+(1e8 real points take hours on 2 cores): a 1e5-point sweep whole (finalisation included), and
+a 1e8-point sweep whose first `MEMORY_CHUNKS` chunks are solved, stored and written into the
+full-size final store before the stand-in stops the run with SIGINT (exit 130, chunks kept),
+as a user's Ctrl-C would. Everything grid-sized that a sweep sets up (the chunk list, the
+final store's layout and block table, the work store) is set up at the full 1e8 size; writing
+all 1e8 points would need about 12 GB of disk twice, so the finalisation's last rename is
+measured at 1e5 only. Peak memory must stay flat in the grid size because nothing grid-sized
+is ever held in memory.
 
 Targets: end to end >= 80% of the in-process rate at 1e5 and 1e6 points (start-up apart at
 1e5, included at 1e6); peak RSS flat (<= 1.25x from the smallest to the largest sweep, and
@@ -64,15 +71,23 @@ _WRAPPER = textwrap.dedent("""
 """)
 
 # The CLI with the solver replaced by a stand-in (memory-only check): same store, same final
-# Dataset, same number and size of chunks; the values are the chunk's first parameter.
+# Dataset, same number and size of chunks; the values are the chunk's first parameter. With
+# SPRINGWING_W3_STOP_AFTER=K it interrupts itself (SIGINT) after dispatching K chunks.
+MEMORY_CHUNKS = 64
 _STANDIN = textwrap.dedent("""
-    import sys
+    import os, signal, sys
     import numpy as np
     from springwing_jax.sweep import _chunks
+
+    STOP = int(os.environ.get("SPRINGWING_W3_STOP_AFTER", "0"))
+    calls = [0]
 
     def standin(analysis, model, form, solver_items, chunk_size):
         names = _chunks.variables(analysis, model, form)
         def run(values):
+            calls[0] += 1
+            if STOP and calls[0] == STOP + 1:
+                signal.raise_signal(signal.SIGINT)
             x = next(iter(values.values()))
             return {n: np.asarray(x, dtype=o.dtype) for n, o in names.items()}
         return run
@@ -153,8 +168,10 @@ def _poll_rss(pid, stop, out):
     out["psutil_peak_rss_bytes"] = peak
 
 
-def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False):
+def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False, stop_after=None):
     env = dict(os.environ, SPRINGWING_CACHE_DIR=str(cache_dir))
+    if stop_after:
+        env["SPRINGWING_W3_STOP_AFTER"] = str(stop_after)
     cli = [sys.executable, "-c", _STANDIN] if standin else _springwing()
     cmd = [sys.executable, "-c", _WRAPPER, *cli, "sweep", str(toml_path),
            "--out", str(out_path), "--overwrite", "--no-progress", *extra]
@@ -169,7 +186,7 @@ def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False):
     if proc.returncode != 0:
         raise RuntimeError(f"sweep wrapper failed: {stderr[-2000:]}")
     res = json.loads(stdout.strip().splitlines()[-1])
-    if res["rc"] != 0:
+    if res["rc"] != (130 if stop_after else 0):
         raise SweepFailed(f"springwing sweep failed (rc {res['rc']}): {res['stderr']}")
     res.update(polled)
     res["peak_rss_mib"] = res["maxrss_kib"] / 1024
@@ -201,24 +218,27 @@ def in_process_rate(text, repeats):
 def run(ctx):
     quick = ctx.quick
     large = os.environ.get("SPRINGWING_W3_LARGE") == "1" and not quick
+    memory = (large or os.environ.get("SPRINGWING_W3_MEMORY") == "1") and not quick
     chunk = QUICK_CHUNK if quick else None
     work = Path(ctx.tmpdir) / "w3"
     work.mkdir(parents=True, exist_ok=True)
     cache = work / "cache"
     runs = []
 
-    def one(n, form, label, standin=False):
+    def one(n, form, label, standin=False, stop_after=None):
         text = sweep_toml(n, form, chunk)
         toml = work / f"grid_{form}_{n}.toml"
         toml.write_text(text)
         rate = None if standin else in_process_rate(text, max(2, ctx.repeats))
         what = "memory-only (stand-in solver)" if standin else f"{label} cache"
+        if stop_after:
+            what += f", first {stop_after} chunks, then SIGINT"
         ctx.log(f"W3: springwing sweep, {n:,} {form} points ({what}) ...")
         out = work / f"out_{form}_{n}.zarr"
-        res = run_sweep_cli(toml, out, cache, standin=standin)
+        res = run_sweep_cli(toml, out, cache, standin=standin, stop_after=stop_after)
         for p in work.glob(f"out_{form}_{n}.zarr*"):  # keep the disk use bounded
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink()
-        res.update(points=n, form=form, cache=label, standin=standin,
+        res.update(points=n, form=form, cache=label, standin=standin, stop_after=stop_after,
                    points_per_s=n / res["wall_s"], in_process_points_per_s=rate,
                    stderr=res["stderr"].strip().splitlines()[-1:])
         if rate and "chunks_s" in res:
@@ -243,8 +263,9 @@ def run(ctx):
             one(n, form, "warm")
     if large:
         one(10_000_000, "nondimensional", "warm")
+    if memory:
         one(100_000, "nondimensional", "warm", standin=True)  # the stand-in's own baseline
-        one(100_000_000, "nondimensional", "warm", standin=True)
+        one(100_000_000, "nondimensional", "warm", standin=True, stop_after=MEMORY_CHUNKS)
 
     rows, targets = [], []
     for r in runs:
@@ -255,6 +276,8 @@ def run(ctx):
                      f"start-up apart {r['ratio_startup_apart']:.2f}x; start-up "
                      f"{r['startup_s']:.1f} s, finishing {r['finish_s']:.1f} s")
         label = "memory only, stand-in solver" if r["standin"] else f"{r['cache']} cache"
+        if r.get("stop_after"):
+            label += f", first {r['stop_after']} chunks"
         rows.append(row(NAME, f"springwing sweep, {r['points']:,} {r['form']} points ({label})",
                         points=r["points"], seconds=r["wall_s"], note=note,
                         peak_rss_mib=r["peak_rss_mib"], cores_busy=r["cpu_s"] / r["wall_s"],
@@ -282,9 +305,11 @@ def run(ctx):
     flat_standin = max(standin) / min(standin) if len(standin) > 1 else None
     if flat_standin is not None:
         targets.append(target("W3 memory-only: peak RSS at 1e8 / at 1e5 points (stand-in "
-                              "solver)", "<= 1.25", flat_standin, flat_standin <= 1.25))
+                              f"solver; 1e8: first {MEMORY_CHUNKS} chunks)", "<= 1.25",
+                              flat_standin, flat_standin <= 1.25,
+                              note=" / ".join(f"{x:.0f}" for x in standin) + " MiB"))
     details = dict(runs=runs, chunk_size=chunk or "default", peak_rss_ratio_max_min=flat,
-                   peak_rss_ratio_standin=flat_standin, large=large)
+                   peak_rss_ratio_standin=flat_standin, large=large, memory=memory)
     return dict(rows=rows, details=details, targets=targets)
 
 

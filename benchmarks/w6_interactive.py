@@ -1,5 +1,6 @@
-"""W6: the interactive CLI commands as a user runs them: `springwing point`, `resonance` and
-`optimise` (non-dimensional and dimensional), each as a subprocess, cold and warm.
+"""W6: the interactive CLI commands as a user runs them: `springwing point`, `resonance`,
+`optimise` (non-dimensional and dimensional), `step` and `point --flow-speed`, each as a
+subprocess, cold and warm.
 
 Every command runs three times in a row with one fresh temporary `SPRINGWING_CACHE_DIR`: run 1
 finds an empty cache (it traces, exports the pre-traced function and compiles), runs 2 and 3
@@ -8,7 +9,9 @@ warm figure is the faster of runs 2 and 3. Wall and CPU time (user + system of t
 both recorded: on a loaded machine the CPU time is the steadier figure. `import springwing_jax`
 alone is timed the same way, since it is the floor of every command.
 
-Targets: every command < 3 s warm and < 15 s cold (wall).
+Targets: every command < 3 s warm and < 15 s cold (wall). `SPRINGWING_W6_COMMANDS=step,point`
+(names as in `COMMANDS`) runs a selection. The 1-minute load average before each run is
+recorded with it.
 """
 
 import os
@@ -31,6 +34,12 @@ COMMANDS = {
     "optimise (dimensional)": ["optimise", "--inertia", "1.15e-2", "--drag", "1.07e-3",
                                "--loss", "0.1", "--motor-amplitude", "40", "--frequency", "0.9",
                                "--json"],
+    "step": ["step", "--inertia", "1.15e-2", "--stiffness", "0.416", "--drag", "1.07e-3",
+             "--loss", "0.1", "--motor-amplitude", "30", "--frequency", "1",
+             "--to-motor-amplitude", "40", "--json"],
+    "point --flow-speed": ["point", "--inertia", "1.15e-2", "--stiffness", "0.416", "--drag",
+                           "1.07e-3", "--loss", "0.1", "--motor-amplitude", "30", "--frequency",
+                           "1", "--flow-speed", "0.3", "--flow-radius", "0.07", "--json"],
 }
 RUNS = 3
 
@@ -61,20 +70,30 @@ def run(ctx):
     details["import_springwing_jax"] = dict(wall_s=min(w for w, _ in imp),
                                             cpu_s=min(c for _, c in imp))
     commands = dict(list(COMMANDS.items())[:2]) if ctx.quick else COMMANDS
+    chosen = os.environ.get("SPRINGWING_W6_COMMANDS")  # e.g. "step,point --flow-speed"
+    if chosen:
+        commands = {k: v for k, v in COMMANDS.items()
+                    if k in {c.strip() for c in chosen.split(",")}}
     for name, args in commands.items():
         cache = Path(ctx.tmpdir) / f"w6-cache-{name.split()[0]}-{len(details)}"
         env = dict(base_env, SPRINGWING_CACHE_DIR=str(cache))
         ctx.log(f"W6: `springwing {name}`, {RUNS} runs from an empty cache ...")
-        runs = [_timed(_springwing() + args, env) for _ in range(RUNS)]
+        runs, loads = [], []
+        for _ in range(RUNS):
+            loads.append(os.getloadavg()[0])
+            runs.append(_timed(_springwing() + args, env))
         cold, warm = runs[0], min(runs[1:])
-        details[name] = dict(runs=[dict(wall_s=w, cpu_s=c) for w, c in runs])
-        for label, (w, c) in (("cold cache", cold), ("warm cache", warm)):
+        warm_load = loads[1 + runs[1:].index(warm)]
+        details[name] = dict(runs=[dict(wall_s=w, cpu_s=c, load_1min_before=ld)
+                                   for (w, c), ld in zip(runs, loads)])
+        for label, (w, c), ld in (("cold cache", cold, loads[0]),
+                                  ("warm cache", warm, warm_load)):
             rows.append(row(NAME, f"`springwing {name}` subprocess ({label})", points=1,
-                            seconds=w, cpu_s=c, note=f"CPU {c:.2f} s"))
+                            seconds=w, cpu_s=c, note=f"CPU {c:.2f} s, load {ld:.1f}"))
         targets.append(target(f"W6 `springwing {name}` warm (s)", "< 3", warm[0], warm[0] < 3,
-                              note=f"CPU {warm[1]:.2f} s"))
+                              note=f"CPU {warm[1]:.2f} s, load {warm_load:.1f}"))
         targets.append(target(f"W6 `springwing {name}` cold (s)", "< 15", cold[0], cold[0] < 15,
-                              note=f"CPU {cold[1]:.2f} s"))
+                              note=f"CPU {cold[1]:.2f} s, load {loads[0]:.1f}"))
     imp = details["import_springwing_jax"]
     rows.append(row(NAME, "`python -c 'import springwing_jax'` (the floor)", points=1,
                     seconds=imp["wall_s"], cpu_s=imp["cpu_s"], note=f"CPU {imp['cpu_s']:.2f} s"))

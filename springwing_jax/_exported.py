@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._observable import as_array, observables
 from ._parameters import make_model, model_class, parameter_names
@@ -78,8 +79,15 @@ def _cached(name, fn, n, settings, cache_dir):
             return fn
 
 
-def _vector(values, names):
-    return jnp.asarray([float(values[k]) for k in names], dtype=jnp.float64)
+def _vector(values, names, *extra):
+    """The exported functions' input: numpy, so that building it compiles nothing."""
+    return np.asarray([float(values[k]) for k in names] + [float(e) for e in extra],
+                      dtype=np.float64)
+
+
+def _floats(array):
+    """The exported functions' output as Python floats: one transfer, no per-element op."""
+    return np.asarray(array).tolist()
 
 
 def exported_point(model, form, config=SolverConfig(), cache_dir=None):
@@ -92,8 +100,7 @@ def exported_point(model, form, config=SolverConfig(), cache_dir=None):
     names = parameter_names(model, form)
 
     def point(values):
-        out = [float(v) for v in call(_vector(values, names))]
-        return dict(zip(outputs(model, form), out))
+        return dict(zip(outputs(model, form), _floats(call(_vector(values, names)))))
 
     return point
 
@@ -122,7 +129,7 @@ def exported_resonance(config=SolverConfig(), cache_dir=None):
                    cache_dir)
 
     def fn(values):
-        out = [float(v) for v in call(_vector(values, names))]
+        out = _floats(call(_vector(values, names)))
         return dict(zip(keys, out[:len(keys)])), out[len(keys):]
 
     return fn
@@ -148,6 +155,66 @@ def exported_optimum(form, objective, bounds, config=SolverConfig(), cache_dir=N
                    (form, objective, *bounds, *config.to_dict().values()), cache_dir)
 
     def fn(values):
-        return dict(zip(keys, (float(v) for v in call(_vector(values, names)))))
+        return dict(zip(keys, _floats(call(_vector(values, names)))))
+
+    return fn
+
+
+_STEP_SCALARS = ("amplitude_before", "amplitude_after", "drive_before", "drive_after",
+                 "rise_periods_63", "rise_periods_90", "overshoot", "transient_energy",
+                 "settled", "converged")
+
+
+def exported_step(model, form, ratio, periods, config=SolverConfig(), cache_dir=None):
+    """`(values (dict, user units), target) -> (dict, amplitudes)` of `step_response` for one
+    system kind: `target` the drive amplitude after the step (model units: rad, N m or the
+    forcing amplitude) or, with `ratio`, the new amplitude over the old one. The dict holds the
+    scalar `StepResponse` fields (floats; flags as 0/1), `amplitudes` the wing amplitude of
+    each of the `periods` periods. `ratio` and `periods` are static (part of the key), so
+    `springwing step` never traces the transient twice."""
+    from .dynamics import step_response
+
+    names = parameter_names(model, form)
+
+    def run(x):
+        system = make_model(model, form, dict(zip(names, x[:-1])))
+        if ratio:
+            r = step_response(system, amplitude_ratio=x[-1], periods=periods, config=config)
+        else:
+            r = step_response(system, x[-1], periods=periods, config=config)
+        return jnp.concatenate([jnp.stack(_fields(r, _STEP_SCALARS, x.dtype)),
+                                r.amplitudes.astype(x.dtype)])
+
+    call = _cached("step", jax.jit(run), len(names) + 1,
+                   (model, form, ratio, periods, *config.to_dict().values()), cache_dir)
+
+    def fn(values, target):
+        out = _floats(call(_vector(values, names, target)))
+        k = len(_STEP_SCALARS)
+        return dict(zip(_STEP_SCALARS, out[:k])), out[k:]
+
+    return fn
+
+
+def exported_flow_point(model, config=SolverConfig(), cache_dir=None):
+    """`(values (dict, user units, a dimensional system), flow_speed, flow_radius) -> dict` of
+    every scalar `FlowSteadyState` observable (floats; flags as 0/1), as `exported_point`, so
+    that `springwing point --flow-speed` never traces the full-period shooting."""
+    from .dynamics import Flow, FlowSteadyState, flow_steady_state
+
+    names = parameter_names(model, "dimensional")
+    keys = tuple(k for k, o in observables(FlowSteadyState, model_class(model, "dimensional"))
+                 .items() if k != "state")
+
+    def run(x):
+        system = make_model(model, "dimensional", dict(zip(names, x[:-2])))
+        r = flow_steady_state(system, Flow(x[-2], x[-1]), config=config)
+        return jnp.stack(_fields(r, keys, x.dtype))
+
+    call = _cached("flow-point", jax.jit(run), len(names) + 2,
+                   (model, *config.to_dict().values()), cache_dir)
+
+    def fn(values, flow_speed, flow_radius):
+        return dict(zip(keys, _floats(call(_vector(values, names, flow_speed, flow_radius)))))
 
     return fn

@@ -92,10 +92,15 @@ def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplit
 
 
 def build_model(model, form, values):
-    """`make_model` from flag values (user units), its errors naming the flag."""
+    """`make_model` from flag values (user units), its errors naming the flag.
+
+    Every command that builds a model compiles or loads something, so the persistent cache is
+    switched on first: the few small operations of the validation (unit conversions) are then
+    loaded from it instead of compiled at every start."""
     from .._parameters import make_model
     from ..models import ParameterError
 
+    enable_compilation_cache()
     try:
         return make_model(model, form, values)
     except ParameterError as err:

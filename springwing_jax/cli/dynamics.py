@@ -64,28 +64,22 @@ def step(
     if periods < 1 or periods > 10000:
         raise UserError(f"--periods must be between 1 and 10000, got {periods!r}")
     system = build_model(model, form, values)
+    del system  # validated; the exported function rebuilds it
     import math
 
-    import jax.numpy as jnp
-    import numpy as np
-
-    from .. import dynamics
+    from .._exported import exported_step
     from ._common import enable_compilation_cache
 
-    enable_compilation_cache()
-    target = jnp.asarray(math.radians(value) if to_motor_amplitude is not None else value,
-                         dtype=float)
-    if amplitude_ratio is None:
-        r = dynamics.step_response_jit(system, target, periods=periods)
-    else:
-        r = dynamics.step_response_jit(system, amplitude_ratio=target, periods=periods)
+    target = math.radians(value) if to_motor_amplitude is not None else value
+    step_fn = exported_step(model, form, amplitude_ratio is not None, periods,
+                            cache_dir=enable_compilation_cache())
+    r, amps = step_fn(values, target)
     out = {"model": model, "form": form, **values}
     for name in ("amplitude_before", "amplitude_after", "drive_before", "drive_after",
                  "rise_periods_63", "rise_periods_90", "overshoot", "transient_energy"):
-        out[name] = float(getattr(r, name))
-    out["settled"] = bool(r.settled)
-    out["converged"] = bool(r.converged)
-    amps = [float(a) for a in np.asarray(r.amplitudes)]
+        out[name] = r[name]
+    out["settled"] = bool(r["settled"])
+    out["converged"] = bool(r["converged"])
     dimensional = form == "dimensional"
     angle = "rad" if dimensional else "(th0 before)"
     units = {"amplitude_before": angle, "amplitude_after": angle,
@@ -120,15 +114,12 @@ def point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
         raise UserError(f"--flow-speed must be finite, got {flow_speed!r}")
     if not (flow_radius > 0 and math.isfinite(flow_radius)):
         raise UserError(f"--flow-radius must be positive, got {flow_radius!r}")
-    import jax.numpy as jnp
-
-    from .. import dynamics
+    from .._exported import exported_flow_point
     from ._common import enable_compilation_cache
 
-    enable_compilation_cache()
-    flow = dynamics.Flow(jnp.asarray(flow_speed, dtype=float),
-                         jnp.asarray(flow_radius, dtype=float))
-    r = dynamics.flow_steady_state_jit(system, flow)
+    del system  # validated; the exported function rebuilds it
+    r = exported_flow_point(model, cache_dir=enable_compilation_cache())(
+        values, flow_speed, flow_radius)
     out = {"model": model, "form": form, **values, "flow_speed": flow_speed,
            "flow_radius": flow_radius}
     for name in ("wing_amplitude", "phase", "stroke_offset", "gain", "efficiency",
@@ -136,8 +127,8 @@ def point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
                  "residual"):
         if name == "gain" and model != "series":
             continue
-        out[name] = float(getattr(r, name))
-    out["converged"] = bool(r.converged)
+        out[name] = r[name]
+    out["converged"] = bool(r["converged"])
     units = {"wing_amplitude": "rad", "phase": "rad", "stroke_offset": "rad",
              "work_aero": "J", "work_motor_net": "J", "work_motor_positive": "J",
              "flow_speed": "m/s", "flow_radius": "m"}

@@ -24,6 +24,9 @@ store removed. The output therefore appears whole and checked, or not at all.
 
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
+
+xarray, dask and zarr are imported where they are first needed (the final store's layout,
+written on the writer thread while the first chunk computes), not with the package.
 """
 
 import bisect
@@ -36,11 +39,7 @@ import warnings
 import zlib
 from pathlib import Path
 
-import dask
-import dask.array as da
 import numpy as np
-import xarray as xr
-import zarr
 
 from .. import __version__
 from .._parameters import UNITS
@@ -483,6 +482,8 @@ def dataset(spec, arrays):
     coords = {k: (k, v, {"units": UNITS[k]}) for k, v in spec.axes.items()}
     for k, v in spec.scalars.items():
         coords[k] = ((), v, {"units": UNITS[k]})
+    import xarray as xr
+
     meta = output_variables(spec)
     data = {}
     for name, arr in arrays.items():
@@ -496,6 +497,8 @@ def dataset(spec, arrays):
 
 def _lazy_dataset(store):
     """The final Dataset as dask arrays whose blocks are read from the work store on demand."""
+    import dask.array as da
+
     spec = store.spec
     chunks = final_chunks(spec.shape)
     arrays = {}
@@ -619,6 +622,9 @@ class FinalZarr:
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
+        import dask.array as da
+        import zarr
+
         remove(self.path)
         spec = self.store.spec
         # One lazy, never computed, dask chunk per variable (a graph of one task per block would
@@ -702,6 +708,8 @@ def finalize(store, out, final=None):
         if final is not None:
             final.finish()
             return
+        import dask
+
         remove(tmp)
         ds = _lazy_dataset(store)
         # One block at a time: memory is bounded by a block, whatever the grid size.
@@ -723,6 +731,8 @@ def finalize(store, out, final=None):
 
 
 def _open(path):
+    import xarray as xr
+
     path = Path(path)
     if path.suffix == ".zarr":
         return xr.open_zarr(str(path), consolidated=False)
