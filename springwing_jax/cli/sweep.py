@@ -84,11 +84,10 @@ def sweep(
     except SweepInterrupted as err:
         print(err, file=sys.stderr, flush=True)
         sys.exit(128 + err.signum)
-    import dask
+    from ..sweep._store import count_true
 
-    # A named scheduler: dask would otherwise import `distributed` (a second) to look for one.
-    with ds, dask.config.set(scheduler="threads"):
-        n_ok = int(ds.converged.sum())
+    ds.close()
+    n_ok = count_true(out, "converged")  # straight from the store: no dask graph, no threads
     wall = time.perf_counter() - t0
     first = timings.get("first_chunk")
     detail = "" if first is None else (

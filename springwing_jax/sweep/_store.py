@@ -672,19 +672,27 @@ class FinalZarr:
         for name, parts in pieces.items():
             values = np.concatenate(parts).reshape(shape)
             array = self.group[name]
+            key = [str(x.start // self.chunks[d]) for d, x in enumerate(sl)]
+            path = self.path / name / "c" / Path(*key) if key else self.path / name / "c"
+            folders = []  # the folders from the block file's up to the variable's
+            for folder in path.parents:
+                folders.append(folder)
+                if folder == self.path / name:
+                    break
+            existed = {f for f in folders if f.is_dir()}
             array[sl] = values
             if not _same_bits(array[sl], values):
                 raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
                                             f"{start}:{stop} differs from its stored chunks")
-            # Durable now, in the background: the chunk file and the folders above it. (Zarr
+            # Durable now, in the background: the block file, its folder (a new entry), and
+            # each folder above a folder this write created. A folder that existed already
+            # was made durable, with its entry in its parent, by an earlier block. (Zarr
             # writes no file for a block that is all fill value: nothing to sync then.)
-            key = [str(x.start // self.chunks[d]) for d, x in enumerate(sl)]
-            path = self.path / name / "c" / Path(*key) if key else self.path / name / "c"
-            for target in (path, *path.parents):
-                if target.exists():
-                    _fsync_tree(target) if target == path else fsync_dir(target)
-                if target == self.path / name:
-                    break
+            if path.exists():
+                _fsync_tree(path)
+            for child, folder in zip([path, *folders], folders):
+                if folder.is_dir() and (child is path or child not in existed):
+                    fsync_dir(folder)
 
     def finish(self):
         """Check that every block is written, make the store durable and rename it to OUT."""
@@ -728,6 +736,22 @@ def finalize(store, out, final=None):
         if isinstance(err, StoreFault):
             raise
         raise fault(err, "write", tmp) from None
+
+
+def count_true(path, name):
+    """How many elements of the boolean variable `name` of a finished output are true, read
+    block by block (Zarr: straight from the store, without dask; netCDF: through xarray)."""
+    path = Path(path)
+    if path.suffix != ".zarr":
+        with _open(path) as ds:
+            return int(ds[name].values.sum())
+    import zarr
+
+    array = zarr.open_group(str(path), mode="r")[name]
+    if not array.shape:
+        return int(np.asarray(array[...]).sum())
+    step = max(1, FINAL_BLOCK * 8 // max(1, int(np.prod(array.shape[1:]))))
+    return sum(int(np.count_nonzero(array[i:i + step])) for i in range(0, array.shape[0], step))
 
 
 def _open(path):
