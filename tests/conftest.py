@@ -7,10 +7,23 @@ an error instead of a quiet loss of precision, and `jax_numpy_rank_promotion = "
 same for implicit broadcasting between arrays of different ranks. The public functions and
 result types are annotated with jaxtyping shapes and dtypes; the import hook below checks them
 at run time (with beartype) in every test, as optimistix does.
+
+Compilation dominates the suite's time, and every process would compile the same programs
+(`solve_point`, resonance, optimal springs, the sweep chunk) cold. One persistent XLA
+compilation cache per test session, created EMPTY when the session starts and removed when it
+ends, is therefore shared by both xdist workers, by the `springwing` subprocesses the tests
+start (`SPRINGWING_CACHE_DIR`) and by dask workers (the package hands them the client's cache):
+a program compiled by one of them is loaded by the others. It never reads the user's
+`~/.cache`. Tests of the cache's own behaviour point `SPRINGWING_CACHE_DIR` at a private folder
+of their own. `JAX_COMPILATION_CACHE_DIR`, if set (as `python -m tests.mutation` does, to share
+one cache between its mutant runs), is used instead of a fresh folder: the cache key is the
+compiled program itself, so a changed source never loads a stale compilation.
 """
 
 import os
+import shutil
 import sys
+import tempfile
 
 import jax
 from jaxtyping import install_import_hook
@@ -30,5 +43,62 @@ TYPE_CHECKED = [
 ]
 with install_import_hook(TYPE_CHECKED, "beartype.beartype"):
     import springwing_jax  # noqa: F401
+from springwing_jax._cache import use_compilation_cache  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
+
+# The session's cache folder, handed from the xdist controller to its workers (which inherit its
+# environment: they are started after `pytest_configure`).
+SESSION_CACHE = "SPRINGWING_TEST_SESSION_CACHE"
+
+
+def pytest_configure(config):
+    if not hasattr(config, "workerinput"):  # the controller, or the only process with -n 0
+        given = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+        path = given or tempfile.mkdtemp(prefix="springwing-test-cache-")
+        config._springwing_cache_to_remove = None if given else path
+        os.environ[SESSION_CACHE] = path
+    path = os.environ[SESSION_CACHE]
+    # The CLI in-process and in subprocesses persists its compilations and exported functions
+    # here instead of ~/.cache.
+    os.environ["SPRINGWING_CACHE_DIR"] = path
+    use_compilation_cache(path)
+
+
+def pytest_unconfigure(config):
+    path = getattr(config, "_springwing_cache_to_remove", None)
+    if path:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+# The order in which whole files are handed to the xdist workers (`--dist loadfile` with
+# `--no-loadscope-reorder`): the files that take longest first (measured with `--durations`),
+# so that the two workers finish together instead of one running a long file alone at the end.
+# Files not named here follow in their usual order. Speed only: every file runs either way.
+LONGEST_FIRST = [
+    "test_optimise.py",
+    "test_exported.py",
+    "test_cli_analyses.py",
+    "test_gradients_reference.py",
+    "test_readme.py",
+    "test_figures.py",
+    "test_transforms.py",
+    "test_sweep.py",
+    "test_experiment.py",
+    "test_cli.py",
+    "test_dynamics.py",
+    "test_resonance.py",
+    "test_timeseries.py",
+    "test_package.py",
+    "test_convergence.py",
+    "test_dynamics_sweep.py",
+    "test_durability.py",
+    "test_flow.py",
+    "test_floquet.py",
+    "test_reference.py",
+]
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file

@@ -1,5 +1,8 @@
 """Shared test helpers: an independent scipy reference and tolerance helpers."""
 
+import os
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -229,10 +232,11 @@ def _cli_main():
 
 
 def compile_cache_in_tmp(tmp_path_factory):
-    """Fixture body: point the CLI's persistent compilation cache (default ~/.cache) at pytest's
-    temporary folder for the module, and yield that folder. Subprocesses and dask workers read
-    the same folder, so a compilation one of them made is reused by the next (speed only)."""
-    cache = tmp_path_factory.getbasetemp() / "springwing-cache"
+    """Fixture body: the test session's compilation cache folder (made empty at the start of the
+    session by conftest.py, shared by both xdist workers, the CLI in-process and in
+    subprocesses, and dask workers), with `SPRINGWING_CACHE_DIR` pointing at it for the module.
+    A compilation one process made is reused by the next (speed only)."""
+    cache = Path(os.environ["SPRINGWING_TEST_SESSION_CACHE"])
     mp = pytest.MonkeyPatch()
     mp.setenv("SPRINGWING_CACHE_DIR", str(cache))
     yield cache

@@ -55,16 +55,6 @@ def flags(values, model="series"):
     return out
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _compile_cache_in_tmp(tmp_path_factory):
-    """The CLI persists XLA compilations (default ~/.cache); keep the tests' cache in pytest's
-    temporary folder (the subprocess reads it too)."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
-    yield
-    mp.undo()
-
-
 CASES = {
     "series-dimensional": ("series", SERIES),
     "parallel-dimensional": ("parallel", PARALLEL),

@@ -32,14 +32,6 @@ EFFICIENCY_RTOL = 5e-8  # the engine's efficiency accuracy (test_reference.py)
 LOCATION_RTOL = 1e-6
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache_in_tmp(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
-    yield
-    mp.undo()
-
-
 def _analysis(name, **match):
     for a in load()["analyses"]:
         if a["analysis"] == name and all(a.get(k) == v for k, v in match.items()):
@@ -140,8 +132,11 @@ def test_sweep_resonance_against_scipy():
     for key in ("resonant_frequency", "quality_factor"):
         assert float(first[key]) == pytest.approx(ref[key], rel=LOCATION_RTOL), key
     # The second amplitude against the Python API directly.
+    # Float64 array fields: the values are traced, so this is the compiled resonance search of
+    # `test_exported.py` too (shared through the session's compilation cache).
     api = sw.resonance_jit(sw.SeriesSpringWing(
-        **{**a["params"], "motor_amplitude": math.radians(45.0), "frequency": 1.0}))
+        **{k: jnp.asarray(v, dtype=jnp.float64) for k, v in
+           {**a["params"], "motor_amplitude": math.radians(45.0), "frequency": 1.0}.items()}))
     assert float(ds.isel(motor_amplitude=1)["peak_gain"]) == pytest.approx(
         float(api.peak_gain), rel=1e-12)
 

@@ -3,6 +3,7 @@ the same numbers as the public API, and a second run served from the stored expo
 
 import json
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import cli
@@ -23,6 +24,13 @@ def cache_dir(tmp_path, monkeypatch):
     return path
 
 
+def _series(*fields):
+    """A `SeriesSpringWing` of float64 array fields: the `_jit` functions trace the values
+    instead of baking them in, so `test_optimise.py` and `test_cli_analyses.py` reuse the same
+    compiled search (through the session's compilation cache)."""
+    return sw.SeriesSpringWing(*(jnp.asarray(x, dtype=jnp.float64) for x in fields))
+
+
 def _exports(path):
     return sorted(p.name for p in path.glob("*.jaxexport"))
 
@@ -37,7 +45,7 @@ def test_optimise_cli_equals_optimal_stiffness_and_reuses_its_export(capsys, cac
     stored = _exports(cache_dir)
     assert len(stored) == 1 and stored[0].startswith("optimum-dimensional-efficiency-"), stored
 
-    system = sw.SeriesSpringWing(INERTIA, 1.0, DRAG, LOSS, np.deg2rad(AMPLITUDE_DEG), FREQUENCY)
+    system = _series(INERTIA, 1.0, DRAG, LOSS, np.deg2rad(AMPLITUDE_DEG), FREQUENCY)
     direct = sw.optimal_stiffness_jit(system, "efficiency", bounds=(0.3, 4.0))
     assert first["converged"] is True and bool(direct.converged)
     for key in ("stiffness", "reduced_stiffness", "gain", "efficiency", "weis_fogh"):
@@ -68,7 +76,7 @@ def test_resonance_cli_equals_resonance(capsys, cache_dir):
     assert code == 0, err
     got = json.loads(out)
     assert [p.split("-")[0] for p in _exports(cache_dir)] == ["resonance"]
-    system = sw.SeriesSpringWing(INERTIA, 0.416, DRAG, LOSS, np.deg2rad(AMPLITUDE_DEG), 1.0)
+    system = _series(INERTIA, 0.416, DRAG, LOSS, np.deg2rad(AMPLITUDE_DEG), 1.0)
     direct = sw.resonance_jit(system)
     assert got["converged"] is True and bool(direct.converged)
     for key in ("resonant_frequency", "peak_gain", "quality_factor", "weis_fogh", "efficiency"):

@@ -50,7 +50,12 @@ def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
 def test_dimensional_optimal_stiffness_against_scipy_maximiser():
     a = _reference("dimensional", "series", "efficiency")
     ref, p = a["reference"], a["params"]
-    opt = optimal_stiffness_jit(sw.SeriesSpringWing(**{**p, "stiffness": 1.0}), "efficiency")
+    # Array fields and the bounds of `test_exported.py`'s `optimise --k-min 0.3 --k-max 4.0`:
+    # one compiled search serves both tests (values traced, not baked in; the optimum, K_hat
+    # about 1.12, lies well inside).
+    system = sw.SeriesSpringWing(**{k: jnp.asarray(v, dtype=jnp.float64)
+                                    for k, v in {**p, "stiffness": 1.0}.items()})
+    opt = optimal_stiffness_jit(system, "efficiency", bounds=(0.3, 4.0))
     assert bool(opt.converged)
     assert float(opt.stiffness) == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
     assert float(opt.reduced_stiffness) == pytest.approx(ref["reduced_stiffness"],

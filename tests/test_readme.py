@@ -14,7 +14,6 @@ import re
 import shlex
 from pathlib import Path
 
-import pytest
 from helpers import cli
 
 README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
@@ -23,14 +22,6 @@ README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
 def _agrees(value, written):
     decimals = len(written.split(".")[1]) if "." in written else 0
     return abs(float(value) - float(written)) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache_in_tmp(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SPRINGWING_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "springwing-cache"))
-    yield
-    mp.undo()
 
 
 def test_python_example_prints_the_readme_numbers():
