@@ -70,6 +70,7 @@ def _gradient_and_hvp(n, k, g):
                    (jnp.ones_like(k),))
 
 
+@pytest.mark.slow  # compiles exact second derivatives: a minute or two
 def test_hessian_vector_product_against_finite_differences():
     n, k, g = jnp.array(3.0), jnp.array(1.2), jnp.array(0.1)
     _, hvp = _gradient_and_hvp(n, k, g)
@@ -78,6 +79,7 @@ def test_hessian_vector_product_against_finite_differences():
     np.testing.assert_allclose(np.asarray(hvp), np.asarray(fd), rtol=1e-5, atol=1e-8)
 
 
+@pytest.mark.slow  # compiles the second-derivative search: several minutes
 def test_minimum_gradient_is_a_true_minimum():
     n, g = jnp.array(3.0), jnp.array(0.2)
     res = jax.jit(minimum_gradient_stiffness)(sw.NondimensionalSeries(n, 1.0, g))

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import springwing_jax as sw
 from springwing_jax.sweep import load_sweep
 
@@ -116,6 +118,7 @@ DUMMY_FIELD = '''    dummy_observable: Float[Array, "*batch"] = observable(
 '''
 
 
+@pytest.mark.slow  # a subprocess on a copy of the package: compiles from scratch
 def test_a_new_observable_is_one_edit(tmp_path):
     """Add one field with `observable(...)` metadata and its computation to a copy of the
     package: it appears in a sweep's Dataset, the CLI's JSON and the exported point function."""

@@ -14,7 +14,11 @@ import re
 import shlex
 from pathlib import Path
 
+import pytest
 from helpers import cli
+
+# Runs the README's example (a point solve and a resonance search, compiled) and its command.
+pytestmark = pytest.mark.slow
 
 README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
 
