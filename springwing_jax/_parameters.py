@@ -7,6 +7,7 @@ in DEGREES here (as in the paper's experiments) and converted to radians for the
 
 import jax.numpy as jnp
 
+from .dynamics._plant import Flow
 from .models import (
     NondimensionalParallel,
     NondimensionalSeries,
@@ -35,6 +36,12 @@ UNITS = {name: _USER_UNITS.get(name, meta["unit"]) for name, meta in _DECLARED.i
 
 NONNEGATIVE = frozenset(name for name, meta in _DECLARED.items() if meta["nonnegative"])
 """Parameters that may be zero; all others must be strictly positive (declared by the models)."""
+
+FLOW = {f"flow_{name}": meta for name, meta in parameters(Flow).items()}
+"""Sweep keys of an external flow (`flow_speed`, `flow_radius`), declared by `dynamics.Flow`:
+`{key: {"unit", "description", "signed", ...}}`; a `signed` one may be any finite number."""
+
+UNITS.update({name: meta["unit"] for name, meta in FLOW.items()})
 
 
 def model_class(model, form):

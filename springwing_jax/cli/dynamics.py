@@ -120,18 +120,19 @@ def point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
     del system  # validated; the exported function rebuilds it
     r = exported_flow_point(model, cache_dir=enable_compilation_cache())(
         values, flow_speed, flow_radius)
+    from .._observable import observables
+    from .._parameters import UNITS, model_class
+    from ..dynamics import FlowSteadyState
+
+    # Keys, units and dtypes as `FlowSteadyState` and `dynamics.Flow` declare them.
+    reported = {k: o for k, o in observables(FlowSteadyState, model_class(model, form)).items()
+                if o.sweep}
     out = {"model": model, "form": form, **values, "flow_speed": flow_speed,
            "flow_radius": flow_radius}
-    for name in ("wing_amplitude", "phase", "stroke_offset", "gain", "efficiency",
-                 "work_aero", "work_motor_net", "work_motor_positive", "flow_ratio",
-                 "residual"):
-        if name == "gain" and model != "series":
-            continue
-        out[name] = r[name]
-    out["converged"] = bool(r["converged"])
-    units = {"wing_amplitude": "rad", "phase": "rad", "stroke_offset": "rad",
-             "work_aero": "J", "work_motor_net": "J", "work_motor_positive": "J",
-             "flow_speed": "m/s", "flow_radius": "m"}
+    out.update({k: o.dtype(r[k]).item() for k, o in reported.items()})
+    units = {k: UNITS[k] for k in (*values, "flow_speed", "flow_radius")}
+    units.update({k: o.unit for k, o in reported.items()})
+    units = {k: "" if u == "1" else u for k, u in units.items()}
     emit(out, as_json, f"springwing point: {model} system in a flow", units)
     if not out["converged"]:
         typer.echo("warning: the steady state in the flow did not converge; results are NaN",

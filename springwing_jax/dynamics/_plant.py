@@ -16,6 +16,8 @@ air, `w = p' - u cos(s p)`, `u = U / (r_f w0 s)` the external flow (zero without
 import equinox as eqx
 import jax.numpy as jnp
 
+from ..models._base import _KEY as _PARAMETER_KEY
+
 # Layout of the transient state (an array): dynamics, then integrals used by the observables.
 # (No rectified motor work: `max(P, 0)` has a kink at every sign change of the power, which
 # would cost the error control more steps than all the velocity reversals.)
@@ -110,15 +112,29 @@ class Plant(eqx.Module):
         ])
 
 
+def _flow_parameter(unit, description, *, signed):
+    """A `Flow` field declared as a model parameter (`models.parameter`: unit, description),
+    plus `signed`: any finite value (else strictly positive). Sweep keys `flow_<name>` and their
+    units are read from these declarations."""
+    return eqx.field(metadata={_PARAMETER_KEY: dict(
+        unit=unit, description=description, nonnegative=False, signed=signed)})
+
+
 class Flow(eqx.Module):
     """A steady external flow of speed `speed` (m/s) directed at the wing, taken at the radius
     `radius` (m): the drag acts on the wing's velocity relative to the air,
     `w = th' - (speed / radius) cos(th)` (`cos th` the flow's component normal to a wing at
-    angle `th`), aero torque `Gamma |w| w`. Dimensional models only; the non-dimensional flow
-    ratio is `speed / (radius w th0)`."""
+    angle `th`), aero torque `Gamma |w| w` (`docs/model.md` §5.9, eq. (M28)). The speed is
+    signed: positive when the air moves the way the wing angle increases (a wing moving that
+    way meets a smaller relative velocity); `-U` gives the mirror orbit of `U` (stroke offset
+    of the opposite sign, the same amplitude, phase and works). Dimensional models only; the
+    non-dimensional flow ratio is `speed / (radius w th0)`."""
 
-    speed: jnp.ndarray
-    radius: jnp.ndarray
+    speed: jnp.ndarray = _flow_parameter(
+        "m/s", "external flow speed U at the wing (signed: positive along increasing wing angle)",
+        signed=True)
+    radius: jnp.ndarray = _flow_parameter(
+        "m", "radius r_f at which the flow meets the wing", signed=False)
 
     def __check_init__(self):
         import jax

@@ -22,7 +22,7 @@ from .._parameters import make_model, model_class
 from .._point import PointResult
 from .._resonance import Resonance, resonance
 from .._steady import SolverConfig
-from ..dynamics import StepResponse, step_response
+from ..dynamics import Flow, FlowSteadyState, StepResponse, flow_steady_state, step_response
 
 ANALYSES = {
     "steady_state": dict(model=None, form=None, solves_for=None, result=PointResult),
@@ -35,6 +35,8 @@ ANALYSES = {
     "minimum_gradient": dict(model="series", form="nondimensional",
                              solves_for="reduced_stiffness", result=MinimumGradient),
     "step_response": dict(model=None, form=None, solves_for=None, result=StepResponse),
+    # Chosen by the grid keys `flow_speed`, `flow_radius` (`_grid._flow_analysis`).
+    "flow_response": dict(model=None, form=None, solves_for=None, result=FlowSteadyState),
 }
 STEP_RATIO = 1.2
 """`analysis = "step_response"`: the drive amplitude is stepped up 20% at drive phase 0."""
@@ -56,6 +58,15 @@ def analysis_solver(analysis, model, form, solver_items):
     """`jit(vmap(analysis))` for one analysis and solver configuration (cached per process)."""
     config = SolverConfig(**dict(solver_items))
 
+    if analysis == "flow_response":
+        @jax.jit
+        def run(values):
+            values = dict(values)
+            flow = Flow(values.pop("flow_speed"), values.pop("flow_radius"))
+            return jax.vmap(lambda s, f: flow_steady_state(s, f, config=config))(
+                make_model(model, form, values), flow)
+
+        return run
     if analysis == "step_response":
         @jax.jit
         def run(values):

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._parameters import FORMS, MODELS, NONNEGATIVE, parameter_names
+from .._parameters import FLOW, FORMS, MODELS, NONNEGATIVE, parameter_names
 from .._steady import SolverConfig
 from ._analyses import ANALYSES
 
@@ -151,6 +151,8 @@ def _axis(key, value, budget=MAX_POINTS):
 
 
 def _check_values(key, arr):
+    if FLOW.get(key, {}).get("signed"):
+        return  # any finite number (checked by `_number`)
     positive = key not in NONNEGATIVE
     bad = ~(arr > 0) if positive else ~(arr >= 0)
     if np.any(bad):
@@ -179,6 +181,29 @@ def _settings(table, name, allowed):
     return out
 
 
+def _flow_analysis(analysis, form, grid):
+    """The analysis of a sweep whose grid has the flow keys (`flow_speed`, `flow_radius`, read
+    from `dynamics.Flow`): the steady state in the flow, `flow_response` (also when the file
+    says `analysis = "steady_state"`, the default); one-line errors for anything else."""
+    given = [k for k in FLOW if k in grid]
+    if not given:
+        if analysis == "flow_response":
+            raise SweepError(f"grid.{next(iter(FLOW))}: missing (the flow_response analysis "
+                             f"needs {' and '.join(FLOW)})")
+        return analysis
+    if analysis not in ("steady_state", "flow_response"):
+        raise SweepError(f"grid.{given[0]}: the {analysis} analysis has no external flow; "
+                         f"remove {' and '.join(given)}")
+    if form != "dimensional":
+        raise SweepError(f"grid.{given[0]}: an external flow needs form = \"dimensional\" "
+                         "(its effect depends on the wing angle in radians)")
+    missing = [k for k in FLOW if k not in grid]
+    if missing:
+        raise SweepError(f"grid.{missing[0]}: missing (an external flow needs "
+                         f"{' and '.join(FLOW)} together)")
+    return "flow_response"
+
+
 def parse_sweep(data, source=""):
     """Validate a sweep given as a dict (the parsed TOML); raise `SweepError` naming the key."""
     for key in data:
@@ -198,12 +223,14 @@ def parse_sweep(data, source=""):
     analysis = data.get("analysis", "steady_state")
     if analysis not in ANALYSES:
         raise SweepError(f"analysis: must be one of {', '.join(ANALYSES)}, got {analysis!r}")
+    analysis = _flow_analysis(analysis, form, grid)
     need = ANALYSES[analysis]
     if need["model"] and (model, form) != (need["model"], need["form"]):
         raise SweepError(
             f"analysis: {analysis} needs model = {need['model']!r}, form = {need['form']!r}"
         )
     names = tuple(n for n in parameter_names(model, form) if n != need["solves_for"])
+    names += tuple(FLOW) if analysis == "flow_response" else ()
     if need["solves_for"] in grid:
         raise SweepError(
             f"grid.{need['solves_for']}: the {analysis} analysis solves for it; remove it"
