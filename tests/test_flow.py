@@ -129,13 +129,17 @@ def test_sweep_equals_the_point_solve():
 
 
 def test_zero_flow_sweep_equals_the_half_period_sweep():
-    """At U = 0 the full-period flow sweep is the engine's half-period steady-state sweep, and
-    every change is zero; N and the flow ratio are those of the orbit without flow."""
-    from springwing_jax.sweep import run_sweep
+    """At U = 0 the full-period flow sweep is the engine's half-period steady state point by
+    point (`solve_point`, what a steady-state sweep computes; compiled once, by the first test),
+    and every change is zero; N and the flow ratio are those of the orbit without flow."""
+    import xarray as xr
 
     flow = _flow_sweep()
-    still = run_sweep(_spec(GRID), progress=False)
-    assert still.attrs["analysis"] == "steady_state"
+    points = [sw.solve_point_jit(eqx.tree_at(lambda w: w.drag, _wing(), jnp.asarray(d)))
+              for d in DRAGS]
+    still = xr.Dataset({name: ("drag", [float(getattr(p, name)) for p in points])
+                        for name in ("wing_amplitude", "gain", "phase", "efficiency",
+                                     "weis_fogh")})
     zero = flow.sel(flow_speed=0.0)
     for name in ("wing_amplitude", "gain"):
         np.testing.assert_allclose(zero[name].values, still[name].values, rtol=1e-10)
