@@ -239,7 +239,9 @@ def run(ctx):
             what += f", first {stop_after} chunks, then SIGINT"
         ctx.log(f"W3: springwing sweep, {n:,} {form} points ({what}) ...")
         out = work / f"out_{form}_{n}.zarr"
+        load = os.getloadavg()[0]
         res = run_sweep_cli(toml, out, cache, standin=standin, stop_after=stop_after)
+        res["load_before"] = load
         for p in work.glob(f"out_{form}_{n}.zarr*"):  # keep the disk use bounded
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink()
         res.update(points=n, form=form, cache=label, standin=standin, stop_after=stop_after,
@@ -276,9 +278,11 @@ def run(ctx):
         note = f"peak RSS {r['peak_rss_mib']:.0f} MiB"
         if r.get("ratio_end_to_end"):
             rate = r["in_process_points_per_s"]
+            apart = r.get("ratio_startup_apart")  # None for a one-chunk sweep
             note += (f"; {r['ratio_end_to_end']:.2f}x in-process ({rate:,.0f} points/s), "
-                     f"start-up apart {r['ratio_startup_apart']:.2f}x; start-up "
-                     f"{r['startup_s']:.1f} s, finishing {r['finish_s']:.1f} s")
+                     f"start-up apart {'-' if apart is None else format(apart, '.2f')}x; "
+                     f"start-up {r['startup_s']:.1f} s, finishing {r['finish_s']:.1f} s")
+        note += f"; load {r['load_before']:.1f}"
         label = "memory only, stand-in solver" if r["standin"] else f"{r['cache']} cache"
         if r.get("stop_after"):
             label += f", first {r['stop_after']} chunks"
