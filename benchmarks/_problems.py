@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
+from springwing_jax._integrate import compiler_options
 
 CONFIG = sw.SolverConfig(steps=16)
 
@@ -114,6 +115,10 @@ def _solve(model):
 
 solve_batch = jax.jit(_solve)
 """`jit(vmap(solve_point))` with the default `SolverConfig(steps=16)`."""
+
+solve_batch_tuned = jax.jit(_solve, compiler_options=compiler_options() or None)
+"""`solve_batch` compiled with the engine's `compiler_options()` (on a CPU: 512-bit vectors,
+results bitwise the same; W2R measures what they buy): the W2 engine."""
 
 
 def nondimensional_as_series(fields, forcing_amplitude):

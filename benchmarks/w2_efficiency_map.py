@@ -1,7 +1,9 @@
 """W2: the non-dimensional series efficiency map, 1e5 points: `N` geometric in [0.5, 10] (50),
 `K_hat` in [0.3, 3] (100), `gamma` in [0, 0.5] (20, gamma = 0 included). Every point includes the
 unit-wing-amplitude root solve for the forcing amplitude `A` (`NondimensionalSeries`).
-(`--quick`: 8 x 8 x 8 = 512 points.)
+(`--quick`: 8 x 8 x 8 = 512 points.) The engine is `jax.jit(jax.vmap(solve_point),
+compiler_options=springwing_jax._integrate.compiler_options())`: on a CPU, 512-bit vectors
+(results bitwise the same as without; W2R times both).
 
 The baselines solve the FORWARD problem at the motor amplitude `A` the engine found (a drive
 given, wing amplitude emergent): the cost of the spec's root-free scaling, and the reference and
@@ -9,7 +11,8 @@ baselines then check `gain = 1 / A` and the efficiency. A baseline that also did
 would cost several forward solves per point, so the engine's speed-ups here are lower bounds.
 
 Targets: >= 50,000 points/s warm, >= 1000x the scipy loop and >= 30x naive diffrax in the same
-run, rel. error <= 1e-6; the FLOPs per point and the fraction of the machine's peak.
+run, rel. error <= 1e-6; the FLOPs per point and the fraction of the machine's peak; the second
+round's >= 200,000 points/s.
 """
 
 import numpy as np
@@ -24,7 +27,7 @@ from ._problems import (
     map_shape,
     nondimensional_as_series,
     nondimensional_model,
-    solve_batch,
+    solve_batch_tuned,
 )
 
 NAME = "W2"
@@ -39,7 +42,7 @@ def run(ctx, diffrax_batch=None):
     n = len(fields["weis_fogh"])
     ctx.log(f"W2: engine on the efficiency map, {n} points: compiling ...")
     model = nondimensional_model(fields)
-    compiled, ctime = compile_jit(solve_batch, model)
+    compiled, ctime = compile_jit(solve_batch_tuned, model)
     result, timing = time_warm(compiled, model, repeats=ctx.repeats)
     forcing = np.asarray(result.forcing_amplitude)
     engine = dict(gain=np.asarray(result.gain), efficiency=np.asarray(result.efficiency))
@@ -93,6 +96,8 @@ def run(ctx, diffrax_batch=None):
     err = max(eng["max_rel_err_gain"], eng["max_rel_err_efficiency"])
     targets = [
         target("W2 engine warm throughput (points/s)", ">= 50,000", rate, rate >= 50_000),
+        target("W2 engine warm throughput, round 2 (points/s)", ">= 200,000", rate,
+               rate >= 200_000, note="benchmarks/README.md, W2R: what bounds it"),
         target("W2 speed-up over the scipy loop (fastest scipy method)", ">= 1000x",
                min(scipy_ratios), min(scipy_ratios) >= 1000),
         target("W2 speed-up over naive diffrax", ">= 30x", diffrax_ratio, diffrax_ratio >= 30),

@@ -1,25 +1,28 @@
-"""W2R: where XLA's fusion recomputes Runge-Kutta stage chains, and what removing it buys.
+"""W2R: what bounds the W2 solve, and the engine with one change each, timed interleaved.
 
 Every variant below is the W2 engine (`jit(vmap(solve_point))` on non-dimensional series points
 of the W2 box) with ONE change, compiled in this process and timed INTERLEAVED with the
 baseline (round 1: baseline, variant A, variant B, ...; round 2: the same ...), so that the
 ratio of each round is measured under the same load; the median ratio and its range over the
 rounds are reported (the range is the noise). Accuracy of each variant is its max relative
-difference from the baseline in gain and efficiency on the converged points, and its Broyden
-iteration counts.
+difference from the baseline in gain, efficiency, Floquet modulus and rectified motor work on
+the converged points, and its Broyden iteration counts.
 
-- `baseline`: the engine with its start Jacobian by forward mode through the scan (as before).
-- `difference start Jacobian`: the engine as it is now: Broyden's start Jacobian by forward
-  differences (three extra residuals). Forward mode carries 3 tangents of 4 states through the
-  scan; XLA computes each of the 16 carried arrays in its own fusion, and each fusion repeats
-  the primal stage chain, so the exact Jacobian cost about 10 residuals.
-- `complex-packed carry`: the scan carries `p + i v` and `F_sin + i F_cos` (2 complex arrays
-  instead of 4 real ones), so each fusion computes two states from one stage chain.
-- `scan unroll 2`: two Runge-Kutta steps per scan iteration.
-- `barrier per step`: `lax.optimization_barrier` on every step's output state.
-- `XLA multi-output fusion` (subprocess; the option is process-wide): the baseline compiled with
-  `XLA_FLAGS=--xla_backend_extra_options=xla_cpu_use_multi_output_fusion`, timed in a child
-  process alternately with a child without the flag.
+- `baseline`: the engine before this round's third change: the scan carries its states as real
+  arrays (one XLA loop fusion per state, each repeating the Runge-Kutta stage chain), compiled
+  with XLA's default options (256-bit vectors).
+- `complex-packed carry`: the engine now: the scan carries complex pairs (`p + i v`, ...), two
+  fusions for the four shooting states; the arithmetic stays real.
+- `512-bit vectors`: the baseline compiled with `compiler_options={"xla_cpu_prefer_vector_width":
+  512}` (`springwing_jax._integrate.compiler_options()`), which the W2 benchmark now passes.
+- both together: the W2 benchmark's engine now.
+
+Then the measurements of what bounds the scan (`profile`): the CPU time per point per
+Runge-Kutta step of one vmapped residual (the shooting half period) against the batch size,
+the same scan with a trivial body (the loop's own cost), the stacked-state form with the stage
+sums as matrix products against the tableau, two steps per iteration; and the CPU time of the
+solve's parts (Broyden solve, observables pass, Floquet scan, one residual) with the iterations
+that `vmap` runs beyond each point's own convergence.
 
 Also reported: XLA's compiled flops of one residual evaluation (the scan body counted once) for
 each variant, against the pre-optimisation count (what the program asks for).
@@ -28,10 +31,6 @@ each variant, against the pre-optimisation count (what the program asks for).
 """
 
 import contextlib
-import importlib
-import json
-import os
-import subprocess
 import sys
 import time
 
@@ -40,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
-from springwing_jax import _integrate, _steady
+from springwing_jax import _floquet, _flow, _integrate, _observables, _steady
 
 from ._harness import target
 from ._problems import CONFIG, efficiency_map, nondimensional_model, on_accelerator
@@ -50,47 +49,28 @@ SHAPE = (20, 50, 20)  # 20,000 points of the W2 box
 GPU_SHAPE = (50, 100, 20)
 QUICK_SHAPE = (8, 8, 8)
 ROUNDS = 7
-MOF_FLAG = "--xla_backend_extra_options=xla_cpu_use_multi_output_fusion"
+VECTOR_512 = {"xla_cpu_prefer_vector_width": 512}
+PROFILE_BATCHES = (1024, 8192, 65536)
+PROFILE_QUICK_BATCHES = (256, 512)
 
 
-def _flow_module():
-    """The module whose `integrate` the half-period flow calls."""
-    for name in ("springwing_jax._flow", "springwing_jax._steady"):
-        with contextlib.suppress(ImportError):
-            mod = importlib.import_module(name)
-            if hasattr(mod, "half_period"):
-                return mod
-    raise ImportError("no half_period")
-
-
-def _exact_start_jacobian(fn, x0):
-    """The previous start Jacobian: forward mode through the scan, value and Jacobian at once."""
-    return jax.jacfwd(lambda z: (fn(z), fn(z)), has_aux=True)(x0)
-
-
-def _pack(y):
-    out = tuple(jax.lax.complex(y[k], y[k + 1]) for k in range(0, len(y) - 1, 2))
-    return out + ((y[-1],) if len(y) % 2 else ())
-
-
-def _unpack(z, n):
-    out = []
-    for u in z:
-        out += [jnp.real(u), jnp.imag(u)] if jnp.iscomplexobj(u) else [u]
-    return tuple(out[:n])
+def _stage_rotations(tableau, h):
+    return tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in tableau[2])
 
 
 def _integrate_variant(*, packed=False, unroll=1, barrier=False):
-    """`_integrate.integrate` with one change to the scan (same arithmetic per step)."""
+    """`_integrate.integrate` with one change to the scan (same arithmetic per step);
+    `packed=False` is the carry of real arrays the engine had before."""
 
     def integrate(rates, t0, y0, length, steps, tableau, save_nodes=False):
         h = length / steps
-        stage_rot = tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in tableau[2])
+        stage_rot = _stage_rotations(tableau, h)
         offsets = h * np.arange(steps)
         s0, c0 = jnp.sin(t0), jnp.cos(t0)
         xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
         n = len(y0)
-        enc, dec = (_pack, _unpack) if packed else ((lambda y: y), (lambda z, n: z))
+        enc, dec = ((_integrate._pack, _integrate._unpack) if packed
+                    else ((lambda y: y), (lambda z, n: z)))
 
         def body(z, x):
             sd, cd = x
@@ -101,7 +81,7 @@ def _integrate_variant(*, packed=False, unroll=1, barrier=False):
             z = enc(y)
             return z, (z if save_nodes else None)
 
-        z1, zs = jax.lax.scan(jax.checkpoint(body), enc(y0), xs, unroll=unroll)
+        z1, zs = jax.lax.scan(jax.checkpoint(body), enc(tuple(y0)), xs, unroll=unroll)
         if save_nodes:
             ys = dec(zs, n)
             return dec(z1, n), tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0, ys))
@@ -110,86 +90,191 @@ def _integrate_variant(*, packed=False, unroll=1, barrier=False):
     return integrate
 
 
+def _stacked_integrate(rates, t0, y0, length, steps, tableau, save_nodes=False):
+    """The state stacked as one `(n_states,)` array (`(n_states, batch)` under `vmap`), the
+    stage sums as matrix products of the stacked stage rates with the tableau's rows."""
+    if save_nodes:
+        raise NotImplementedError("profiled on the residual only")
+    a, b, _ = tableau
+    h = length / steps
+    stage_rot = _stage_rotations(tableau, h)
+    offsets = h * np.arange(steps)
+    s0, c0 = jnp.sin(t0), jnp.cos(t0)
+    xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
+    n = len(y0)
+
+    def body(y, x):
+        sd, cd = x
+        s, c = s0 * cd + c0 * sd, c0 * cd - s0 * sd
+        ks = []
+        for i, ai in enumerate(a):
+            yi = y if i == 0 else y + jnp.asarray(np.array(ai[:i]) * h) @ jnp.stack(ks)
+            sdi, cdi = stage_rot[i]
+            k = rates((s * cdi + c * sdi, c * cdi - s * sdi), tuple(yi[j] for j in range(n)))
+            ks.append(jnp.stack(k))
+        return y + jnp.asarray(np.array(b) * h) @ jnp.stack(ks), None
+
+    y1, _ = jax.lax.scan(jax.checkpoint(body), jnp.stack(y0), xs)
+    return tuple(y1[j] for j in range(n))
+
+
 @contextlib.contextmanager
 def _patched(start_jacobian=None, integrate=None):
-    flow = _flow_module()
-    saved = (_steady._start_jacobian, flow.integrate)
+    """The engine with its start Jacobian and/or its integrator (in the shooting flow and the
+    Floquet scan) replaced while tracing."""
+    saved = (_steady._start_jacobian, _flow.integrate, _floquet.integrate)
     try:
         if start_jacobian is not None:
             _steady._start_jacobian = start_jacobian
         if integrate is not None:
-            flow.integrate = integrate
+            _flow.integrate = _floquet.integrate = integrate
         yield
     finally:
-        _steady._start_jacobian, flow.integrate = saved
+        _steady._start_jacobian, _flow.integrate, _floquet.integrate = saved
 
 
+_REAL = _integrate_variant()
 VARIANTS = {
-    "baseline (forward-mode start Jacobian)": dict(start_jacobian=_exact_start_jacobian),
-    "difference start Jacobian (the engine now)": dict(),
-    "complex-packed carry (+ forward-mode Jacobian)": dict(
-        start_jacobian=_exact_start_jacobian, integrate=_integrate_variant(packed=True)),
-    "scan unroll 2 (+ forward-mode Jacobian)": dict(
-        start_jacobian=_exact_start_jacobian, integrate=_integrate_variant(unroll=2)),
-    "barrier per step (+ forward-mode Jacobian)": dict(
-        start_jacobian=_exact_start_jacobian, integrate=_integrate_variant(barrier=True)),
+    "baseline (real carry, XLA's default options)": dict(integrate=_REAL),
+    "complex-packed carry (the engine now)": dict(),
+    "512-bit vectors (real carry; compile option)": dict(integrate=_REAL, options=VECTOR_512),
+    "complex-packed carry + 512-bit vectors (the W2 benchmark now)": dict(options=VECTOR_512),
 }
 
 
-def _fresh_solve():
+def _fresh_solve(options):
     """A new `jit(vmap(solve_point))`: jax caches traces by function identity, so every
     variant needs its own function object to be traced under its patch."""
-    return jax.jit(lambda model: jax.vmap(lambda m: sw.solve_point(m, CONFIG))(model))
+    return jax.jit(lambda model: jax.vmap(lambda m: sw.solve_point(m, CONFIG))(model),
+                   compiler_options=options or None)
 
 
-def _residual_flops(model, n):
+def _residual_fn():
+    return jax.vmap(lambda m, z: _steady._residual(m.canonical(), z, CONFIG.steps,
+                                                   m.solve_drive))
+
+
+def _start(n):
+    return jnp.stack([jnp.full(n, 0.3), jnp.full(n, 0.9), jnp.full(n, 1.0)], -1)
+
+
+def _residual_flops(model, n, options=None):
     """(compiled, pre-optimisation) flops of one vmapped residual evaluation per point, the
     scan body counted once (XLA's convention; see `_flops.py`)."""
-    x = jnp.stack([jnp.full(n, 0.3), jnp.full(n, 0.9), jnp.full(n, 1.0)], -1)
-    fn = jax.jit(jax.vmap(lambda m, z: _steady._residual(m.canonical(), z, CONFIG.steps,
-                                                          m.solve_drive)))
-    lowered = fn.lower(model, x)
+    lowered = jax.jit(_residual_fn(), compiler_options=options or None).lower(model, _start(n))
     pre = lowered.cost_analysis()["flops"] / n
     return lowered.compile().cost_analysis()["flops"] / n, pre
 
 
-def _model(quick):
+def _model(quick, n=None):
     shape = QUICK_SHAPE if quick else (GPU_SHAPE if on_accelerator() else SHAPE)
-    return nondimensional_model(efficiency_map(shape))
+    fields = efficiency_map(shape)
+    if n is not None:  # a batch of n points spread over the box (repeated if n > its size)
+        idx = np.random.default_rng(0).permutation(np.resize(np.arange(fields["loss"].size), n))
+        fields = {k: v[idx] for k, v in fields.items()}
+    return nondimensional_model(fields)
 
 
-def _time_rounds(compiled, model, rounds):
-    """Interleaved wall and CPU times: `times[name] = [(wall, cpu), ...]` per round."""
+def _time_rounds(compiled, args, rounds, calls=1):
+    """Interleaved wall and CPU times: `times[name] = [(wall, cpu), ...]` per round, each the
+    mean of `calls` calls; `args[name]` are the arguments of `compiled[name]`."""
     times = {k: [] for k in compiled}
     for _ in range(rounds):
         for k, c in compiled.items():
             t0, c0 = time.perf_counter(), time.process_time()
-            jax.block_until_ready(c(model))
-            times[k].append((time.perf_counter() - t0, time.process_time() - c0))
+            for _ in range(calls):
+                jax.block_until_ready(c(*args[k]))
+            times[k].append(((time.perf_counter() - t0) / calls,
+                             (time.process_time() - c0) / calls))
     return times
 
 
-def _child(quick, rounds):
-    """Baseline only, in a fresh process (for process-wide XLA options); JSON on stdout."""
-    model = _model(quick)
-    n = model.loss.shape[0]
-    with _patched(**VARIANTS["baseline (forward-mode start Jacobian)"]):
-        c = _fresh_solve().lower(model).compile()
-        flops = _residual_flops(model, n)
-    jax.block_until_ready(c(model))
-    times = _time_rounds({"b": c}, model, rounds)["b"]
-    print(json.dumps(dict(points=n, times=times, residual_flops=flops)))
+def _trivial_scan(m, z):
+    """The residual's scan shape (4 carried states, 16 steps) with a trivial body."""
+    o = m.canonical()
+    y0 = (z[1], jnp.zeros_like(z[1]), jnp.zeros_like(z[1]), jnp.zeros_like(z[1]))
+    y1, _ = jax.lax.scan(lambda y, x: (tuple(u * x + o.stiffness for u in y), None), y0,
+                         jnp.linspace(0.9, 1.0, CONFIG.steps))
+    return jnp.stack(y1[:3])
 
 
-def _run_child(ctx, flag, rounds):
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " " + flag).strip()
-    cmd = [sys.executable, "-m", "benchmarks.w2_recomputation", "--child", str(rounds)]
-    if ctx.quick:
-        cmd.append("--quick")
-    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True,
-                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def profile(ctx, rounds):
+    """CPU ns per point per Runge-Kutta step of one vmapped residual, against the batch size,
+    for the baseline, the engine with 512-bit vectors and a trivial scan body; at the middle
+    batch also the stacked-matmul form and two steps per iteration."""
+    quick = ctx.quick
+    batches = PROFILE_QUICK_BATCHES if quick else PROFILE_BATCHES
+    forms = {
+        "baseline residual (real carry, default options)": (dict(integrate=_REAL), None),
+        "engine residual (packed carry, 512-bit vectors)": ({}, VECTOR_512),
+        "trivial scan body (same carry, 16 steps)": (None, None),
+    }
+    extra = {
+        "stacked state, stage sums as matmul (default options)": (
+            dict(integrate=_stacked_integrate), None),
+        "stacked state, stage sums as matmul (512-bit vectors)": (
+            dict(integrate=_stacked_integrate), VECTOR_512),
+        "packed carry, 2 steps per iteration (512-bit vectors)": (
+            dict(integrate=_integrate_variant(packed=True, unroll=2)), VECTOR_512),
+        "packed carry, barrier per step (512-bit vectors)": (
+            dict(integrate=_integrate_variant(packed=True, barrier=True)), VECTOR_512),
+    }
+    compiled, args, ref = {}, {}, {}
+    mid = batches[len(batches) // 2]
+    for b in batches:
+        model = _model(quick, b)
+        x = _start(b)
+        todo = dict(forms, **(extra if b == mid else {}))
+        for name, (patch, options) in todo.items():
+            key = (name, b)
+            if patch is None:
+                fn = jax.jit(jax.vmap(_trivial_scan)).lower(model, x).compile()
+            else:
+                with _patched(**patch):
+                    fn = jax.jit(_residual_fn(), compiler_options=options)
+                    fn = fn.lower(model, x).compile()
+            compiled[key], args[key] = fn, (model, x)
+            if patch is not None:
+                out = np.asarray(fn(model, x))
+                ref.setdefault(b, out)
+                ctx.log(f"W2R profile: {name}, batch {b}: max abs diff from baseline "
+                        f"{float(np.max(np.abs(out - ref[b]))):.1e}")
+    ctx.log(f"W2R profile: timing {len(compiled)} residual forms x {rounds} rounds ...")
+    times = _time_rounds(compiled, args, rounds, calls=3)
+    out = {}
+    for (name, b), t in times.items():
+        cpu = float(np.median([c for _, c in t]))
+        out.setdefault(name, {})[b] = cpu / b / CONFIG.steps * 1e9
+    return out
+
+
+def parts(ctx, model, rounds, whole):
+    """CPU microseconds per point of the solve's parts (the engine, 512-bit vectors; `whole`
+    is its compiled solve)."""
+    n = int(model.loss.shape[0])
+    opt = VECTOR_512
+    steady = jax.jit(jax.vmap(lambda m: _steady.steady_state(m, CONFIG)), compiler_options=opt)
+    ss = steady(model)
+    obs = jax.jit(jax.vmap(lambda s: _observables.period_observables(s, CONFIG.steps)),
+                  compiler_options=opt)
+    flq = jax.jit(jax.vmap(lambda s: _floquet.half_period_jacobian(
+        s.oscillator, s.phase_start, s.angle_start, CONFIG.steps)), compiler_options=opt)
+    res = jax.jit(_residual_fn(), compiler_options=opt)
+    x = jnp.stack([ss.phase_start, ss.angle_start, ss.oscillator.drive], -1)
+    fns = {"Broyden solve (steady_state)": (steady, (model,)),
+           "observables pass": (obs, (ss,)), "Floquet scan": (flq, (ss,)),
+           "one residual": (res, (model, x))}
+    compiled = {k: f.lower(*a).compile() for k, (f, a) in fns.items()}
+    compiled["whole solve"], fns["whole solve"] = whole, (None, (model,))
+    for k, c in compiled.items():
+        jax.block_until_ready(c(*fns[k][1]))
+    ctx.log(f"W2R parts: timing {len(compiled)} parts x {rounds} rounds ...")
+    times = _time_rounds(compiled, {k: a for k, (_, a) in fns.items()}, rounds)
+    it = np.asarray(ss.iterations)
+    return dict(cpu_us_per_point={k: float(np.median([c for _, c in t])) / n * 1e6
+                                  for k, t in times.items()},
+                iterations_mean=float(it.mean()), iterations_max=int(it.max()),
+                residuals_needed=float(4 + it.mean()), residuals_executed=int(4 + it.max()))
 
 
 def run(ctx):
@@ -197,33 +282,36 @@ def run(ctx):
     n = int(model.loss.shape[0])
     rounds = 2 if ctx.quick else ROUNDS
     compiled, results, flops, compile_s = {}, {}, {}, {}
-    for name, patch in VARIANTS.items():
+    for name, v in VARIANTS.items():
         ctx.log(f"W2R: compiling {name} ...")
+        patch = {k: x for k, x in v.items() if k != "options"}
         with _patched(**patch):
             t0 = time.perf_counter()
-            compiled[name] = _fresh_solve().lower(model).compile()
+            compiled[name] = _fresh_solve(v.get("options")).lower(model).compile()
             compile_s[name] = time.perf_counter() - t0
-            flops[name] = _residual_flops(model, n)
+            flops[name] = _residual_flops(model, n, v.get("options"))
         results[name] = jax.block_until_ready(compiled[name](model))
     base_name = next(iter(VARIANTS))
     base = results[base_name]
     ok = np.asarray(base.converged)
     ctx.log(f"W2R: timing {len(VARIANTS)} variants x {rounds} rounds, interleaved ...")
-    times = _time_rounds(compiled, model, rounds)
+    times = _time_rounds(compiled, {k: (model,) for k in compiled}, rounds)
     rows, details = [], dict(points=n, rounds=rounds, variants={})
     bw = np.array([t[0] for t in times[base_name]])
     bc = np.array([t[1] for t in times[base_name]])
+    fields = ("gain", "efficiency", "floquet_modulus", "work_motor_positive")
     for name in VARIANTS:
         r = results[name]
         w = np.array([t[0] for t in times[name]])
         c = np.array([t[1] for t in times[name]])
         diff = max(float(np.max(np.abs(np.asarray(getattr(r, f))[ok] / np.asarray(
-            getattr(base, f))[ok] - 1))) for f in ("gain", "efficiency"))
+            getattr(base, f))[ok] - 1))) for f in fields)
         it = np.asarray(r.iterations)
         d = dict(
             wall_s=w.tolist(), cpu_s=c.tolist(), points_per_s=n / float(np.median(w)),
             speedup_wall_median=float(np.median(bw / w)), speedup_wall_min=float(np.min(bw / w)),
             speedup_wall_max=float(np.max(bw / w)), speedup_cpu_median=float(np.median(bc / c)),
+            cpu_us_per_point=float(np.median(c)) / n * 1e6,
             max_rel_diff_from_baseline=diff,
             converged=int(np.sum(np.asarray(r.converged))),
             iterations_mean=float(it.mean()), iterations_max=int(it.max()),
@@ -234,32 +322,24 @@ def run(ctx):
         ctx.log(f"W2R: {name}: x{d['speedup_wall_median']:.2f} wall "
                 f"[{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}], "
                 f"x{d['speedup_cpu_median']:.2f} CPU, diff {diff:.1e}")
-    if not ctx.quick:
-        ctx.log("W2R: XLA multi-output fusion, in child processes ...")
-        children = {"with": [], "without": []}
-        for _ in range(2):
-            children["without"].append(_run_child(ctx, "", 3))
-            children["with"].append(_run_child(ctx, MOF_FLAG, 3))
-        wo = np.array([t for ch in children["without"] for t in ch["times"]])
-        wi = np.array([t for ch in children["with"] for t in ch["times"]])
-        d = dict(
-            flag=MOF_FLAG, points_per_s=n / float(np.median(wi[:, 0])),
-            speedup_wall_median=float(np.median(wo[:, 0]) / np.median(wi[:, 0])),
-            speedup_cpu_median=float(np.median(wo[:, 1]) / np.median(wi[:, 1])),
-            cores_busy_with=float(np.sum(wi[:, 1]) / np.sum(wi[:, 0])),
-            cores_busy_without=float(np.sum(wo[:, 1]) / np.sum(wo[:, 0])),
-            residual_flops_compiled=children["with"][0]["residual_flops"][0],
-            residual_flops_preoptimisation=children["with"][0]["residual_flops"][1],
-            note="separate processes, alternately: not the same-process ratio of the rest")
-        details["multi_output_fusion"] = d
-        rows.append(_row("XLA multi-output fusion (child processes, baseline engine)", n, d))
-    eng = details["variants"]["difference start Jacobian (the engine now)"]
+    ctx.log("W2R: the residual scan per step against the batch size ...")
+    details["profile_ns_per_point_step"] = prof = profile(ctx, 3 if ctx.quick else 5)
+    for name, by_batch in prof.items():
+        ctx.log("W2R profile: " + name + ": " + ", ".join(
+            f"{b}: {v:.1f}" for b, v in by_batch.items()) + " ns CPU per point per step")
+    ctx.log("W2R: the parts of the solve ...")
+    details["parts"] = pt = parts(
+        ctx, model, rounds,
+        compiled["complex-packed carry + 512-bit vectors (the W2 benchmark now)"])
+    ctx.log(f"W2R parts: {pt}")
+    eng = details["variants"]["complex-packed carry + 512-bit vectors (the W2 benchmark now)"]
     rate = eng["points_per_s"]
-    targets = [target("W2R engine vs the forward-mode-Jacobian baseline, same run (median "
-                      "of interleaved rounds)", "> 1x", eng["speedup_wall_median"],
-                      eng["speedup_wall_median"] > 1,
-                      note=f"range {eng['speedup_wall_min']:.2f}-{eng['speedup_wall_max']:.2f}; "
-                           f"{rate:,.0f} points/s on {n} points")]
+    targets = [target("W2R packed carry + 512-bit vectors vs the round-2 engine, same run "
+                      "(median of interleaved rounds)", ">= 1.15x", eng["speedup_wall_median"],
+                      eng["speedup_wall_median"] >= 1.15,
+                      note=f"range {eng['speedup_wall_min']:.2f}-{eng['speedup_wall_max']:.2f}, "
+                           f"CPU x{eng['speedup_cpu_median']:.2f}; {rate:,.0f} points/s on "
+                           f"{n} points")]
     return dict(rows=rows, details=details, targets=targets)
 
 
@@ -270,8 +350,8 @@ def _row(name, n, d):
     note = (f"x{d['speedup_wall_median']:.2f} wall vs baseline"
             + (f" [{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}]"
                if "speedup_wall_min" in d else "")
-            + f", x{d['speedup_cpu_median']:.2f} CPU; residual flops "
-              f"{d['residual_flops_compiled']:.0f} compiled / "
+            + f", x{d['speedup_cpu_median']:.2f} CPU ({d['cpu_us_per_point']:.1f} us CPU per "
+              f"point); residual flops {d['residual_flops_compiled']:.0f} compiled / "
               f"{d['residual_flops_preoptimisation']:.0f} as written")
     if "max_rel_diff_from_baseline" in d:
         note += (f"; diff {d['max_rel_diff_from_baseline']:.1e}, iterations "
@@ -281,9 +361,6 @@ def _row(name, n, d):
 
 
 if __name__ == "__main__":
-    if "--child" in sys.argv:
-        _child("--quick" in sys.argv, int(sys.argv[sys.argv.index("--child") + 1]))
-    else:
-        from . import __main__ as entry
+    from . import __main__ as entry
 
-        sys.exit(entry.main(["--only", NAME, *sys.argv[1:]]))
+    sys.exit(entry.main(["--only", NAME, *sys.argv[1:]]))

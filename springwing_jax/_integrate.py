@@ -13,17 +13,35 @@ The step count is a fixed Python integer, so a jitted solve never recompiles for
 values. Steps are aligned with the wing's velocity reversals by the shooting section (see
 `_steady.py`), which keeps the non-smooth drag `|v| v` from costing the method its order.
 
-XLA:CPU computes every carried state of the scan in its own loop fusion, and each fusion repeats
-the stage chain it depends on (about 3x the flops as written for four states). Carrying the
-states as complex pairs, unrolling two steps, an optimisation barrier per step and XLA's
-multi-output fusion were measured against this form and none was faster (`benchmarks/README.md`,
-W2R): the repeated arithmetic is vectorised and costs little time; the forward-mode tangents
-were the expensive case (`_steady._start_jacobian`).
+XLA:CPU computes every carried array of the scan in its own loop fusion, and each fusion repeats
+the stage chain it depends on; the loop is bound by the instructions of those fusions (about 540
+per point per step with 256-bit vectors, most of them register spills and constant broadcasts),
+not by memory traffic or the loop's own overhead (`benchmarks/README.md`, W2R). Two things cut
+them, results unchanged: the carry is packed in complex pairs (two fusions instead of four for
+the shooting states; the arithmetic stays real), and `compiler_options()` asks XLA:CPU for
+512-bit vectors, whose 32 registers spill less. Together 2x on the W2 solve; the option applies
+only to a `jax.jit` that is given it.
 """
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+# XLA:CPU's vector width for the package's jitted solves: AVX-512 (where the CPU has it; on an
+# older CPU LLVM falls back to narrower vectors). The default, 256 bits, leaves the Runge-Kutta
+# fusions spilling registers; results are bitwise the same (benchmarks/README.md, W2R).
+_CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
+
+
+def compiler_options(backend=None):
+    """Compile options for a `jax.jit` of the engine on `backend` (default: JAX's default
+    backend): `jax.jit(fn, compiler_options=compiler_options())`. Empty except on a CPU.
+
+    A compile option is per executable: it applies to the `jax.jit` that is given it, and a
+    solve traced inside a caller's own `jax.jit` runs with the caller's options.
+    """
+    backend = jax.default_backend() if backend is None else backend
+    return dict(_CPU_OPTIONS) if backend == "cpu" else {}
 
 
 def tableau_from_diffrax(solver_cls):
@@ -66,6 +84,21 @@ def rk_step(rates, phase, stage_rotations, y, h, tableau):
     return out
 
 
+def _pack(y):
+    """Pairs of real states as complex arrays `y[0] + i y[1], y[2] + i y[3], ...` (an odd last
+    state stays real): the scan's carry."""
+    out = tuple(jax.lax.complex(y[k], y[k + 1]) for k in range(0, len(y) - 1, 2))
+    return out + ((y[-1],) if len(y) % 2 else ())
+
+
+def _unpack(z, n):
+    """The `n` real states of a `_pack`ed carry."""
+    out = []
+    for u in z:
+        out += [jnp.real(u), jnp.imag(u)] if jnp.iscomplexobj(u) else [u]
+    return tuple(out[:n])
+
+
 def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     """Integrate `y' = rates((sin t, cos t), y)` over `[t0, t0 + length]` in `steps` equal steps.
 
@@ -81,17 +114,23 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     offsets = h * np.arange(steps)
     s0, c0 = jnp.sin(t0), jnp.cos(t0)
     xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
+    n = len(y0)
+    # The carry is packed in complex pairs (the arithmetic stays real): XLA:CPU computes each
+    # carried array in its own loop fusion, every one repeating the Runge-Kutta stage chain, so
+    # pairs halve that repetition (see the module docstring for what it buys).
 
-    def body(y, x):
+    def body(z, x):
         sd, cd = x
         phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
-        y_next = rk_step(rates, phase, stage_rot, y, h, tableau)
-        return y_next, (y_next if save_nodes else None)
+        z_next = _pack(rk_step(rates, phase, stage_rot, _unpack(z, n), h, tableau))
+        return z_next, (z_next if save_nodes else None)
 
     # Reverse mode recomputes each step from its start state instead of storing every stage:
     # on a CPU the stored stages' memory traffic costs more than the flops (a W4 gradient went
     # from 46 to 27 us per point). Forward mode (the shooting Jacobian) is unaffected.
-    y1, ys = jax.lax.scan(jax.checkpoint(body), y0, xs)
+    z1, zs = jax.lax.scan(jax.checkpoint(body), _pack(tuple(y0)), xs)
+    y1 = _unpack(z1, n)
     if save_nodes:
+        ys = _unpack(zs, n)
         return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0, ys))
     return y1
