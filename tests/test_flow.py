@@ -21,7 +21,7 @@ def _wing():
 
 @functools.cache
 def _solved(speed, drag=WING[2]):
-    wing = eqx.tree_at(lambda w: w.drag, _wing(), jnp.asarray(drag))
+    wing = eqx.tree_at(lambda w: w.drag, _wing(), jnp.asarray(drag, dtype=float))
     return dy.flow_steady_state_jit(wing, dy.Flow(jnp.asarray(speed), jnp.asarray(RADIUS)))
 
 
@@ -135,7 +135,7 @@ def test_zero_flow_sweep_equals_the_half_period_sweep():
     import xarray as xr
 
     flow = _flow_sweep()
-    points = [sw.solve_point_jit(eqx.tree_at(lambda w: w.drag, _wing(), jnp.asarray(d)))
+    points = [sw.solve_point_jit(eqx.tree_at(lambda w: w.drag, _wing(), jnp.asarray(d, float)))
               for d in DRAGS]
     still = xr.Dataset({name: ("drag", [float(getattr(p, name)) for p in points])
                         for name in ("wing_amplitude", "gain", "phase", "efficiency",
