@@ -21,6 +21,11 @@ INERTIA, DRAG, LOSS, AMPLITUDE_DEG, FREQUENCY = 1.15e-2, 1.07e-3, 0.1, 40.0, 0.9
 def cache_dir(tmp_path, monkeypatch):
     path = tmp_path / "springwing-cache"
     monkeypatch.setenv("SPRINGWING_CACHE_DIR", str(path))
+    # The real source hash, computed once for the test: a package file edited while it runs (a
+    # shared development checkout) must not look like a changed engine between its two runs.
+    # Invalidation by a source change is tested in test_cli_analyses.py.
+    source_hash = _exported._source_hash()
+    monkeypatch.setattr(_exported, "_source_hash", lambda: source_hash)
     return path
 
 
