@@ -7,7 +7,9 @@ so a step in amplitude or frequency costs no rejected steps) and dense output at
 times. The drag `c |w| w` has a continuous first derivative across the wing's velocity
 reversals, so the error estimate stays bounded there: the controller shortens a few steps
 around each reversal and never stalls (no event location is needed; `num_steps` and
-`num_rejected` report what it cost, see `benchmarks/w5_transients.py`).
+`num_rejected` report what it cost, see `benchmarks/w5_dynamics.py`). A fixed-step option
+(`TransientConfig(steps_per_period=...)`) serves batches of many short runs, such as the
+step-response sweeps.
 """
 
 import equinox as eqx
@@ -35,13 +37,23 @@ class TransientConfig(eqx.Module):
     """Settings of a transient integration.
 
     **Fields:** `solver` (`"tsit5"` or `"dopri8"`), `rtol`, `atol` (of the PID controller, on the
-    canonical state: angles in units of the model's angle scale), `max_steps` (static).
+    canonical state: angles in units of the model's angle scale), `max_steps` (static), and
+    `steps_per_period` (static): `None` (default) for the adaptive PID-controlled solve; an
+    integer for fixed steps instead, `dfx.ConstantStepSize` with `dt = 2 pi / steps_per_period`
+    in drive-phase time (of the model's own drive frequency), the run split at the drive's
+    change times so that every step lies on one side of each change (`rtol` and `atol` are then
+    unused). From `t0 = 0` the steps land exactly on every period boundary. Under `jax.vmap`
+    every point then takes the same number of steps, where the adaptive solve advances the
+    whole batch at the pace of its slowest point. The drag `c |w| w` is only C^1 at a velocity
+    reversal, so a fixed step across one is locally of order 4 there, not 8: see
+    `step_response` for the measured accuracy.
     """
 
     solver: str = eqx.field(static=True, default="dopri8")
     rtol: float = eqx.field(static=True, default=1e-10)
     atol: float = eqx.field(static=True, default=1e-12)
     max_steps: int = eqx.field(static=True, default=1_000_000)
+    steps_per_period: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.solver not in SOLVERS:
@@ -52,6 +64,9 @@ class TransientConfig(eqx.Module):
                 raise ValueError(f"{name} must be in (0, 1), got {value!r}")
         if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+        spp = self.steps_per_period
+        if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 1):
+            raise ValueError(f"steps_per_period must be None or a positive integer, got {spp!r}")
 
 
 class Transient(eqx.Module):
@@ -181,21 +196,64 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     y0 = jnp.concatenate([y2, jnp.zeros(SIZE - 2, dtype=y2.dtype)])
     taus = jnp.asarray(ts, float) * plant.omega
     jumps = [jnp.asarray(t, float) * plant.omega for t in drive.change_times()]
-    # PI(D) coefficients rather than diffrax's default integral-only controller: after each
-    # velocity reversal shrinks the step, the integral controller regrows it too fast and is
-    # rejected again (45% rejected steps against 17%, benchmarks/w5_transients.py).
-    controller = dfx.PIDController(rtol=config.rtol, atol=config.atol, pcoeff=0.3, icoeff=0.3)
-    if jumps:
-        controller = dfx.ClipStepSizeController(controller, jump_ts=jnp.stack(jumps))
-    sol = dfx.diffeqsolve(
-        dfx.ODETerm(plant.vector_field), _solver(config.solver), t0 * plant.omega, taus[-1],
-        None, y0,
-        args=drive, saveat=dfx.SaveAt(ts=taus), stepsize_controller=controller,
-        max_steps=config.max_steps, throw=False,
-    )
-    ok = (sol.result == dfx.RESULTS.successful) & jnp.all(jnp.isfinite(y2))
-    ys = jnp.where(ok, sol.ys, jnp.nan)
-    return _outputs(plant, drive, taus, ys, sol.stats, ok)
+    term = dfx.ODETerm(plant.vector_field)
+    start = jnp.asarray(t0, float) * plant.omega
+    if config.steps_per_period is None:
+        # PI(D) coefficients rather than diffrax's default integral-only controller: after each
+        # velocity reversal shrinks the step, the integral controller regrows it too fast and
+        # is rejected again (45% rejected steps against 17%, benchmarks/w5_dynamics.py).
+        controller = dfx.PIDController(rtol=config.rtol, atol=config.atol, pcoeff=0.3,
+                                       icoeff=0.3)
+        if jumps:
+            controller = dfx.ClipStepSizeController(controller, jump_ts=jnp.stack(jumps))
+        sol = dfx.diffeqsolve(
+            term, _solver(config.solver), start, taus[-1], None, y0,
+            args=drive, saveat=dfx.SaveAt(ts=taus), stepsize_controller=controller,
+            max_steps=config.max_steps, throw=False,
+        )
+        ys, stats, result = sol.ys, sol.stats, sol.result == dfx.RESULTS.successful
+    else:
+        ys, stats, result = _fixed_steps(plant, drive, config, start, taus, y0, jumps)
+    ok = result & jnp.all(jnp.isfinite(y2))
+    ys = jnp.where(ok, ys, jnp.nan)
+    return _outputs(plant, drive, taus, ys, stats, ok)
+
+
+def _fixed_steps(plant, drive, config, start, taus, y0, jumps):
+    """Constant steps of `2 pi / steps_per_period` (drive phase), one `diffeqsolve` per piece
+    between the drive's change times. Inside a piece the vector field is evaluated strictly
+    inside it (time clipped `1e-12 (|a| + |b| + 2 pi)` inside its ends: not one ulp, which
+    flushing subnormals to zero undoes next to `t = 0`), so the step that ends on a change sees
+    the schedule before it and the next one the schedule after: what `jump_ts` does for the
+    adaptive solve."""
+    import diffrax as dfx
+
+    end = taus[-1]
+    edges = [start] + [jnp.clip(j, start, end) for j in jumps] + [end]
+    dt = 2 * jnp.pi / config.steps_per_period
+    ys = jnp.zeros((taus.shape[0], y0.shape[0]), y0.dtype)
+    y, steps, ok = y0, 0, True
+    for a, b in zip(edges[:-1], edges[1:]):
+        inset = 1e-12 * (jnp.abs(a) + jnp.abs(b) + 2 * jnp.pi)
+        lo, hi = jnp.minimum(a + inset, b), jnp.maximum(b - inset, a)
+
+        def field(tau, state, args, lo=lo, hi=hi):
+            return plant.vector_field(jnp.clip(tau, lo, hi), state, args)
+
+        # An empty piece (a change at the start or the end) is integrated over a zero-length
+        # span, which diffrax returns at once.
+        sol = dfx.diffeqsolve(
+            dfx.ODETerm(field), _solver(config.solver), a, b, dt, y,
+            args=drive, saveat=dfx.SaveAt(ts=jnp.clip(taus, a, b), t1=True),
+            stepsize_controller=dfx.ConstantStepSize(), max_steps=config.max_steps,
+            throw=False,
+        )
+        inside = (taus >= a)[:, None]
+        ys = jnp.where(inside, sol.ys[:-1], ys)
+        y = sol.ys[-1]
+        steps = steps + sol.stats["num_steps"]
+        ok = ok & (sol.result == dfx.RESULTS.successful)
+    return ys, dict(num_steps=steps, num_rejected_steps=0 * steps), ok
 
 
 def _outputs(plant, drive, taus, ys, stats, ok):

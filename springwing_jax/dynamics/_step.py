@@ -12,19 +12,30 @@ amplitude of that period, from the running Fourier integrals of the transient, s
 enters it.
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._canonical import WORK_MOTOR
+from .._flow import first_harmonic, half_period
 from .._observable import observable
-from .._observables import period_observables
 from .._point import WORK_UNIT
 from .._steady import SolverConfig, Status, steady_state
 from ..models import ParallelSpringWing, SeriesSpringWing
 from ._drives import AmplitudeStep
 from ._plant import plant_of
 from ._simulate import TransientConfig, transient
+
+STEP_TRANSIENT = TransientConfig(steps_per_period=256)
+"""The default `TransientConfig` of `step_response`: 256 fixed Dopri8 steps per drive period
+(measured accuracy in `step_response`)."""
+SWEEP_TRANSIENT = TransientConfig(steps_per_period=64)
+"""The `TransientConfig` of the step-response sweep analyses: 64 fixed Dopri8 steps per drive
+period, the fewest that keep every per-period amplitude within 1e-6 (relative) of the adaptive
+rtol-1e-10 transient on the measured spread (see `step_response`)."""
 
 
 class StepResponse(eqx.Module):
@@ -80,18 +91,58 @@ class StepResponse(eqx.Module):
         dtype=np.bool_)
 
 
-def _dimensional_equivalent(model, config):
-    """A dimensional model with the same canonical equation (a non-dimensional point becomes
-    `I = 1`, `k = K_hat`, `Gamma = 1 / N`, `w = 1`, drive = the solved forcing amplitude, whose
-    steady wing amplitude is 1), and its drive amplitude."""
+def _orbit(ss, steps):
+    """First-harmonic amplitude and net motor work of a steady period (canonical units): only
+    what the step response reads, without the rectified motor work of `period_observables`."""
+    y1 = half_period(ss.oscillator, ss.phase_start, ss.angle_start, steps, observables=True)
+    alpha, beta = first_harmonic(y1)
+    return jnp.sqrt(alpha**2 + beta**2), 2 * y1[WORK_MOTOR]
+
+
+def _steady_pair(model, new_amplitude, amplitude_ratio, config):
+    """The exact steady states before and after the step.
+
+    **Returns:** `(system, old, new, start, converged, amplitudes, work_after)`: a dimensional
+    `system` with the model's canonical equation (a non-dimensional point becomes `I = 1`,
+    `k = K_hat`, `Gamma = 1 / N`, `w = 1`, motor amplitude = the solved forcing, so that its
+    wing amplitude is 1), the drive amplitudes, the old orbit's velocity reversal
+    `(tau0, p0)` in `system`'s canonical units, whether both solves converged, the two wing
+    amplitudes (model units) and the net motor work of a period after the step.
+
+    A dimensional model's two orbits come from one vmapped shooting solve. A non-dimensional
+    one needs the solve for its forcing anyway, whose orbit is the one before the step (the same
+    equation with the angle in units of the forcing), so only the orbit after is solved again.
+    """
     if model.dimensional:
-        amp = model.motor_amplitude if model.series else model.torque_amplitude
-        return model, amp
-    forcing = steady_state(model, config).oscillator.drive  # wing amplitude 1: ph0 / th0
-    one = jnp.ones_like(forcing)
-    cls = SeriesSpringWing if model.series else ParallelSpringWing
-    return cls(one, model.reduced_stiffness * one, 1 / model.weis_fogh * one, model.loss * one,
-               forcing, one / (2 * jnp.pi)), forcing
+        system = model
+        old = model.motor_amplitude if model.series else model.torque_amplitude
+    else:
+        solved = steady_state(model, config)
+        old = solved.oscillator.drive  # wing amplitude 1: ph0 / th0
+        one = jnp.ones_like(old)
+        cls = SeriesSpringWing if model.series else ParallelSpringWing
+        system = cls(one, model.reduced_stiffness * one, 1 / model.weis_fogh * one,
+                     model.loss * one, old, one / (2 * jnp.pi))
+    new = old * amplitude_ratio if new_amplitude is None else jnp.asarray(new_amplitude, float)
+    after_model = _with_amplitude(system, new)
+    if model.dimensional:
+        pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), system, after_model)
+        ss = jax.vmap(lambda m: steady_state(m, config))(pair)
+        amp, work = jax.vmap(lambda s: _orbit(s, config.steps))(ss)
+        start = (ss.phase_start[0], ss.angle_start[0])
+        converged = jnp.all(ss.status == Status.converged)
+        amps = pair.angle_scale() * amp
+        work_after = pair.work_scale()[1] * work[1]
+    else:
+        # The old orbit in `system`'s canonical units (angles divided by the forcing).
+        start = (solved.phase_start, solved.angle_start / old)
+        after = steady_state(after_model, config)
+        converged = (solved.status == Status.converged) & (after.status == Status.converged)
+        amp0, _ = _orbit(solved, config.steps)
+        amp1, work1 = _orbit(after, config.steps)
+        amps = jnp.stack([amp0, after_model.angle_scale() * amp1])
+        work_after = after_model.work_scale() * work1
+    return system, old, new, start, converged, amps, work_after
 
 
 def _with_amplitude(model, amplitude):
@@ -106,7 +157,7 @@ def _first_period(fraction, level):
 
 
 def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40,
-                  config=SolverConfig(), transient_config=TransientConfig()):
+                  config=SolverConfig(), transient_config=STEP_TRANSIENT):
     """Step the drive amplitude at drive phase 0 of a model on its steady state.
 
     **Arguments:**
@@ -130,24 +181,15 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
             v = np.asarray(value, float)
             if not (np.all(np.isfinite(v)) and np.all(v > 0)):
                 raise ValueError(f"{name} must be positive, got {float(v.ravel()[0])!r}")
-    system, old = _dimensional_equivalent(model, config)
-    new = old * amplitude_ratio if new_amplitude is None else jnp.asarray(new_amplitude, float)
-    after_model = _with_amplitude(system, new)
-    # Both steady states in one vmapped shooting solve and observables pass (one trace of
-    # each, no Floquet or other extras of `solve_point`).
-    pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), system, after_model)
-    ss = jax.vmap(lambda m: steady_state(m, config))(pair)
-    obs = jax.vmap(lambda s: period_observables(s, config.steps))(ss)
-    amp0, amp1 = pair.angle_scale() * obs.amplitude
-    work_after = (pair.work_scale() * obs.work_motor_net)[1]
-    converged = ss.status == Status.converged
+    system, old, new, (phase0, angle0), converged, (amp0, amp1), work_after = _steady_pair(
+        model, new_amplitude, amplitude_ratio, config)
     # Start on the old orbit at its velocity reversal before drive phase 0 (`tau0 - 2 pi`,
     # the state `(s p0, 0)` exactly), under the old drive; the drive steps at `t = 0`.
     plant = plant_of(system, 1.0)
     period = 2 * jnp.pi / plant.omega
-    tau0 = jnp.mod(ss.phase_start[0], 2 * jnp.pi) - 2 * jnp.pi
+    tau0 = jnp.mod(phase0, 2 * jnp.pi) - 2 * jnp.pi
     s0 = plant.angle_scale
-    initial = jnp.stack([s0 * ss.angle_start[0], jnp.zeros_like(s0)])
+    initial = jnp.stack([s0 * angle0, jnp.zeros_like(s0)])
     ts = period * jnp.arange(periods + 1.0)
     drive = AmplitudeStep(time=jnp.zeros_like(new), amplitude=new)
     run = transient(system, ts, drive=drive, initial=initial, config=transient_config,
@@ -159,7 +201,7 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     amps = s0 * jnp.sqrt(a**2 + b**2)
     fraction = (amps - amp0) / (amp1 - amp0)
     energy = run.work_motor_net[-1] - run.work_motor_net[0] - periods * work_after
-    ok = converged[0] & converged[1] & run.success
+    ok = converged & run.success
     nan = jnp.nan
     return StepResponse(
         amplitudes=jnp.where(ok, amps, nan),
@@ -179,8 +221,79 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
 
 @eqx.filter_jit
 def step_response_jit(model, new_amplitude=None, *, amplitude_ratio=None, periods=40,
-                      config=SolverConfig(), transient_config=TransientConfig()):
+                      config=SolverConfig(), transient_config=STEP_TRANSIENT):
     """`step_response` under `equinox.filter_jit`."""
     return step_response(model, new_amplitude, amplitude_ratio=amplitude_ratio, periods=periods,
                          config=config, transient_config=transient_config)
 
+
+
+class ResonantStepResponse(StepResponse):
+    """A `StepResponse` of a series system put at its resonance first, with the resonance it
+    was put at. The step-response fields are as for `StepResponse`; `converged` also needs the
+    resonance found.
+
+    **Fields (beyond `StepResponse`'s):** `reduced_stiffness` (`K_hat` at resonance: the
+    gain-maximising one at the point's `(N, gamma)` for a non-dimensional point),
+    `frequency` (the resonant drive frequency, Hz; NaN for non-dimensional points, whose
+    drive frequency is the unit), `weis_fogh` (`N` at resonance).
+    """
+
+    reduced_stiffness: jnp.ndarray = observable(
+        "1", "reduced stiffness at resonance (non-dimensional: the gain-maximising K_hat)")
+    frequency: jnp.ndarray = observable(
+        "Hz", "resonant frequency: maximum kinematic gain at the motor amplitude "
+        "(dimensional systems)")
+    weis_fogh: jnp.ndarray = observable("1", "Weis-Fogh number at resonance")
+
+
+def resonant_step_response(system, *, amplitude_ratio, periods=40, config=SolverConfig(),
+                           transient_config=STEP_TRANSIENT):
+    """Put a series system at resonance, then step its drive amplitude (`step_response`).
+
+    The agility question of Lynch, Wold, Gau, Sponberg, Gravish ("Energetic and control
+    trade-offs in spring-wing systems") is asked of a wing driven at resonance. A
+    `NondimensionalSeries` is put at the reduced stiffness of maximum kinematic gain at its
+    `(N, gamma)` (`optimal_stiffness(system, "gain")`; its own `reduced_stiffness` is ignored);
+    a `SeriesSpringWing` is driven at its resonant frequency at its motor amplitude
+    (`resonance(system)`; its own `frequency` is ignored). `docs/model.md` ("Beyond the steady
+    state") describes both.
+
+    **Arguments:** `system` (scalars; `jax.vmap` for batches), `amplitude_ratio` (the new drive
+    amplitude as a multiple of the old), `periods`, `config`, `transient_config`: as for
+    `step_response`.
+
+    **Returns:** a `ResonantStepResponse`.
+    """
+    from .._optimise import optimal_stiffness
+    from .._resonance import resonance
+    from ..models import NondimensionalSeries
+
+    if not system.series:
+        raise TypeError("resonant_step_response: system must be a series model (the resonance "
+                        "is the maximum of the kinematic gain)")
+    if system.dimensional:
+        res = resonance(system, config)
+        at = eqx.tree_at(lambda m: m.frequency, system, res.resonant_frequency)
+        found, stiffness, frequency, n = (res.converged, res.reduced_stiffness,
+                                          res.resonant_frequency, res.weis_fogh)
+    else:
+        opt = optimal_stiffness(system, "gain", config)
+        at = NondimensionalSeries(system.weis_fogh, opt.reduced_stiffness, system.loss)
+        found, stiffness, frequency, n = (opt.converged, opt.reduced_stiffness,
+                                          jnp.full_like(opt.reduced_stiffness, jnp.nan),
+                                          jnp.asarray(system.weis_fogh, float))
+    step = step_response(at, amplitude_ratio=amplitude_ratio, periods=periods, config=config,
+                         transient_config=transient_config)
+    fields = {f.name: getattr(step, f.name) for f in dataclasses.fields(StepResponse)}
+    fields.update(converged=step.converged & found, settled=step.settled & found)
+    return ResonantStepResponse(**fields, reduced_stiffness=stiffness, frequency=frequency,
+                                weis_fogh=n)
+
+
+@eqx.filter_jit
+def resonant_step_response_jit(system, *, amplitude_ratio, periods=40, config=SolverConfig(),
+                               transient_config=STEP_TRANSIENT):
+    """`resonant_step_response` under `equinox.filter_jit`."""
+    return resonant_step_response(system, amplitude_ratio=amplitude_ratio, periods=periods,
+                                  config=config, transient_config=transient_config)

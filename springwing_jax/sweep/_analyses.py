@@ -2,7 +2,8 @@
 minimum-gradient curves, each a vmapped function of a grid of systems.
 
 A sweep file selects one with a top-level `analysis = "..."`; its grid omits the parameter the
-analysis solves for (frequency for `resonance`, reduced stiffness for the others). What each
+analysis solves for (frequency for `resonance`, reduced stiffness for the others;
+`resonant_step_response` solves for either, by form: `solved_parameter`). What each
 writes is its result type's observables (`springwing_jax.observables`).
 """
 
@@ -23,6 +24,7 @@ from .._point import PointResult
 from .._resonance import Resonance, resonance
 from .._steady import SolverConfig
 from ..dynamics import Flow, FlowSteadyState, StepResponse, flow_steady_state, step_response
+from ..dynamics._step import SWEEP_TRANSIENT, ResonantStepResponse, resonant_step_response
 
 ANALYSES = {
     "steady_state": dict(model=None, form=None, solves_for=None, result=PointResult),
@@ -37,20 +39,34 @@ ANALYSES = {
     "step_response": dict(model=None, form=None, solves_for=None, result=StepResponse),
     # Chosen by the grid keys `flow_speed`, `flow_radius` (`_grid._flow_analysis`).
     "flow_response": dict(model=None, form=None, solves_for=None, result=FlowSteadyState),
+    # Series systems put at resonance first, then stepped; solves for K_hat (non-dimensional)
+    # or the frequency (dimensional).
+    "resonant_step_response": dict(
+        model="series", form=None, result=ResonantStepResponse,
+        solves_for={"nondimensional": "reduced_stiffness", "dimensional": "frequency"}),
 }
 STEP_RATIO = 1.2
-"""`analysis = "step_response"`: the drive amplitude is stepped up 20% at drive phase 0."""
+"""`analysis = "step_response"` and `"resonant_step_response"`: the drive amplitude is stepped
+up 20% at drive phase 0 (fixed-step transients, `dynamics._step.SWEEP_TRANSIENT`)."""
 
 # Fields that are NaN by definition for a sweep's form, so not written (the dimensional optimum
 # `stiffness` of a non-dimensional problem).
-_UNDEFINED = {"optimal_gain": {"stiffness"}, "optimal_efficiency": {"stiffness"}}
+_UNDEFINED = {"optimal_gain": {"stiffness"}, "optimal_efficiency": {"stiffness"},
+              ("resonant_step_response", "nondimensional"): {"frequency"}}
+
+
+def solved_parameter(analysis, form):
+    """The parameter an analysis solves for in a sweep of that form (absent from its grid), or
+    None."""
+    solves = ANALYSES[analysis]["solves_for"]
+    return solves.get(form) if isinstance(solves, dict) else solves
 
 
 def variables(analysis, model, form):
     """`name -> Observable` of what an analysis (or the steady state) of a system reports."""
     found = observables(ANALYSES[analysis]["result"], model_class(model, form))
-    return {n: o for n, o in found.items()
-            if o.sweep and n not in _UNDEFINED.get(analysis, ())}
+    undefined = set(_UNDEFINED.get(analysis, ())) | set(_UNDEFINED.get((analysis, form), ()))
+    return {n: o for n, o in found.items() if o.sweep and n not in undefined}
 
 
 @functools.cache
@@ -71,8 +87,22 @@ def analysis_solver(analysis, model, form, solver_items):
         @jax.jit
         def run(values):
             return jax.vmap(lambda s: step_response(s, amplitude_ratio=STEP_RATIO,
-                                                    config=config))(
+                                                    config=config,
+                                                    transient_config=SWEEP_TRANSIENT))(
                 make_model(model, form, values))
+
+        return run
+    if analysis == "resonant_step_response":
+        solved = solved_parameter(analysis, form)
+
+        @jax.jit
+        def run(values):
+            # The solved parameter is the unknown: any placeholder value is ignored.
+            like = next(iter(values.values()))
+            systems = make_model(model, form, dict(values, **{solved: jnp.ones_like(like)}))
+            return jax.vmap(lambda s: resonant_step_response(
+                s, amplitude_ratio=STEP_RATIO, config=config,
+                transient_config=SWEEP_TRANSIENT))(systems)
 
         return run
     if analysis == "resonance":

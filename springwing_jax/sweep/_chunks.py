@@ -25,7 +25,7 @@ from .._observable import as_array
 from .._parameters import make_model, parameter_names
 from .._point import solve_point
 from .._steady import SolverConfig
-from ._analyses import ANALYSES, analysis_solver, variables
+from ._analyses import analysis_solver, solved_parameter, variables
 
 
 def output_variables(spec):
@@ -96,7 +96,7 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
         exported = jax.export.deserialize(path.read_bytes())
     except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
         shapes = {n: jax.ShapeDtypeStruct((chunk_size,), np.float64)
-                  for n in parameter_names(model, form) if n != ANALYSES[analysis]["solves_for"]}
+                  for n in parameter_names(model, form) if n != solved_parameter(analysis, form)}
         try:
             exported = jax.export.export(run)(shapes)
             tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")

@@ -21,6 +21,10 @@ not a dimension), a list (a dimension, even of length 1), `{ linspace = [a, b, n
 `{ geomspace = [a, b, n] }` or `{ arange = [start, stop, step] }`. `arange` includes `stop` when
 it lies on the grid to within 1e-9 of a step (so `{ arange = [10, 65, 5] }` gives 10, 15, ..., 65),
 unlike `numpy.arange`.
+
+The keys `flow_speed` (m/s, signed) and `flow_radius` (m, positive) of an external flow
+(declared by `dynamics.Flow`), given together in a dimensional grid, make the sweep the steady
+state in that flow (analysis `flow_response`, docs/model.md §5.9).
 """
 
 import dataclasses
@@ -33,7 +37,7 @@ import numpy as np
 
 from .._parameters import FLOW, FORMS, MODELS, NONNEGATIVE, parameter_names
 from .._steady import SolverConfig
-from ._analyses import ANALYSES
+from ._analyses import ANALYSES, solved_parameter
 
 TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output")
 # The `[solver]` table takes the `SolverConfig` fields, each of its default's type.
@@ -225,15 +229,18 @@ def parse_sweep(data, source=""):
         raise SweepError(f"analysis: must be one of {', '.join(ANALYSES)}, got {analysis!r}")
     analysis = _flow_analysis(analysis, form, grid)
     need = ANALYSES[analysis]
-    if need["model"] and (model, form) != (need["model"], need["form"]):
+    if need["model"] and need["form"] and (model, form) != (need["model"], need["form"]):
         raise SweepError(
             f"analysis: {analysis} needs model = {need['model']!r}, form = {need['form']!r}"
         )
-    names = tuple(n for n in parameter_names(model, form) if n != need["solves_for"])
+    if need["model"] and model != need["model"]:
+        raise SweepError(f"analysis: {analysis} needs model = {need['model']!r}")
+    solved = solved_parameter(analysis, form)
+    names = tuple(n for n in parameter_names(model, form) if n != solved)
     names += tuple(FLOW) if analysis == "flow_response" else ()
-    if need["solves_for"] in grid:
+    if solved in grid:
         raise SweepError(
-            f"grid.{need['solves_for']}: the {analysis} analysis solves for it; remove it"
+            f"grid.{solved}: the {analysis} analysis solves for it; remove it"
         )
     for key in grid:
         if key not in names:
