@@ -5,8 +5,10 @@
    `jump_ts` at the step) against a scipy `solve_ivp(DOP853)` loop over the same schedule at
    the same tolerances; the two agree to the reported difference. Step counts (accepted and
    rejected) show what the drag's velocity reversals cost the error control.
-2. The step-response analysis over 1e4 non-dimensional points (`N` in [1, 10], `K_hat` around
-   resonance, `gamma = 0.1`): target under a minute on the 2-core machine.
+2. The step-response analysis over 1e4 non-dimensional points (`N` in [1, 10], `K_hat` in
+   [0.8, 2], `gamma = 0.1`) with the sweeps' fixed steps, compile time apart: target under a
+   minute on the 2-core machine; its per-period amplitudes and rise periods against the
+   adaptive rtol-1e-10 transient on 32 of the points.
 3. diffrax on the hot path: the shooting solve (same start, same Broyden iterations) with its
    half-period flow by `diffrax.diffeqsolve` (fixed steps, `ForwardMode`; the implicit-function
    gradient by `RecursiveCheckpointAdjoint`, `w5_hot_path.py`) against the engine's `lax.scan`,
@@ -112,25 +114,49 @@ def _transients(ctx, rows, targets, details):
 
 
 def _step_sweep(ctx, rows, targets, details):
+    """The `step_response` sweep analysis's function (fixed steps, `SWEEP_TRANSIENT`, 40
+    periods, 20% step) over 1e4 points, compile apart; accuracy against the adaptive rtol-1e-10
+    transient on a subset of the same points."""
+    from springwing_jax.dynamics._step import SWEEP_TRANSIENT
+    from springwing_jax.sweep._analyses import STEP_RATIO
+
     n_n, n_k = (10, 4) if ctx.quick else (250, 40)
-    N, K = np.meshgrid(np.geomspace(1, 10, n_n), np.linspace(0.9, 1.6, n_k), indexing="ij")
+    N, K = np.meshgrid(np.geomspace(1, 10, n_n), np.linspace(0.8, 2.0, n_k), indexing="ij")
     model = sw.NondimensionalSeries(jnp.asarray(N.ravel()), jnp.asarray(K.ravel()),
                                     jnp.full(N.size, 0.1))
-    fn = jax.jit(jax.vmap(lambda m: dy.step_response(m, amplitude_ratio=1.2, periods=30)))
-    ctx.log(f"W5: step-response sweep over {N.size} points, compiling ...")
+
+    def batch(config):
+        return jax.jit(jax.vmap(lambda m: dy.step_response(m, amplitude_ratio=STEP_RATIO,
+                                                           transient_config=config)))
+
+    spp = SWEEP_TRANSIENT.steps_per_period
+    ctx.log(f"W5: step-response sweep over {N.size} points ({spp} steps/period), compiling ...")
     t0 = time.perf_counter()
-    compiled, ctime = compile_jit(fn, model)
+    compiled, ctime = compile_jit(batch(SWEEP_TRANSIENT), model)
     out = jax.block_until_ready(compiled(model))
     wall = time.perf_counter() - t0
     run_s = wall - ctime["total_s"]
     ok = int(np.asarray(out.converged).sum())
-    rows.append(row(NAME, "step-response sweep (N x K_hat, 30 periods each)", points=N.size,
-                    seconds=run_s, compile_s=ctime["total_s"],
-                    note=f"{ok}/{N.size} converged; compile {ctime['total_s']:.0f} s"))
+    # Accuracy: a spread of the same points against the adaptive transient.
+    pick = np.linspace(0, N.size - 1, 8 if ctx.quick else 32).astype(int)
+    sub = jax.tree.map(lambda x: x[pick], model)
+    ctx.log(f"W5: adaptive reference on {pick.size} of them ...")
+    ref = jax.block_until_ready(batch(dy.TransientConfig())(sub))
+    amps = np.asarray(out.amplitudes)[pick]
+    rel = float(np.nanmax(np.abs(amps / np.asarray(ref.amplitudes) - 1)))
+    same = int(np.sum((np.asarray(out.rise_periods_90)[pick] == np.asarray(ref.rise_periods_90))
+                      & (np.asarray(out.rise_periods_63)[pick] == np.asarray(ref.rise_periods_63))))
+    rows.append(row(NAME, f"step-response sweep (N x K_hat, 40 periods, {spp} fixed "
+                          "steps/period)", points=N.size, seconds=run_s,
+                    compile_s=ctime["total_s"],
+                    note=f"{ok}/{N.size} converged; compile {ctime['total_s']:.0f} s; vs "
+                         f"adaptive on {pick.size}: amplitudes {rel:.1e} rel, rise periods "
+                         f"equal at {same}/{pick.size}"))
     targets.append(target(f"W5 step-response sweep over {N.size} points incl. compile (s)",
                           "< 60", wall, wall < 60))
     details["step_sweep"] = dict(points=int(N.size), compile=ctime, run_s=run_s, wall_s=wall,
-                                 converged=ok)
+                                 converged=ok, steps_per_period=spp, accuracy_points=int(pick.size),
+                                 max_rel_amplitude_vs_adaptive=rel, rise_periods_equal=same)
 
 
 def _hot_path(ctx, rows, targets, details):

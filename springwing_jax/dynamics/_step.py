@@ -171,6 +171,19 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     - `config`: `SolverConfig` of the steady states; `transient_config`: a `TransientConfig`.
 
     **Returns:** a `StepResponse`. Never raises under `vmap`; `converged` flags failures.
+
+    **Cost and accuracy.** The transient takes fixed Dopri8 steps (`STEP_TRANSIENT`, 256 per
+    period, from drive phase 0 so that every period boundary is a step end), so a vmapped batch
+    advances in lockstep instead of at the pace of its slowest point under the adaptive
+    controller. The drag is only C^1 at velocity reversals, so the error falls irregularly
+    (order 3-4). Measured against the adaptive rtol-1e-10 transient on 60 points
+    (`N` 1..10, `K_hat` 0.8..2, `gamma` 0..0.3, 40 periods, 20% step), largest relative error of
+    a per-period amplitude: 4.9e-6 (32 steps), 7.0e-7 (64), 1.5e-7 (96), 8.3e-8 (128),
+    2.7e-8 (192), 1.2e-8 (256); `rise_periods_63` / `_90` agreed at every point for all of
+    these; `transient_energy` (a small difference of works) to 2.6e-3 (64) and 3.4e-5 (256)
+    relative. On the paper's wing (30 -> 40 deg) the 256-step amplitudes are within 1.9e-10 of a
+    dense scipy DOP853 transient (64 steps: 6.4e-8). `TransientConfig()` gives the adaptive
+    solve.
     """
     if (new_amplitude is None) == (amplitude_ratio is None):
         raise ValueError("step_response: give exactly one of new_amplitude and amplitude_ratio")
