@@ -294,6 +294,8 @@ def run(ctx):
                         startup_s=r.get("startup_s"), finish_s=r.get("finish_s")))
     if not quick:
         for r in runs:
+            if r["standin"]:
+                continue
             if r["points"] == 100_000:
                 targets.append(target(
                     f"W3 1e5 {r['form']} end to end / in-process, start-up apart", ">= 0.80",
