@@ -47,10 +47,13 @@ from .dynamics import AmplitudeStep as AmplitudeStep  # noqa: E402
 from .dynamics import Constant as Constant  # noqa: E402
 from .dynamics import FrequencyStep as FrequencyStep  # noqa: E402
 from .dynamics import LinearRamp as LinearRamp  # noqa: E402
+from .dynamics import ResonantStepResponse as ResonantStepResponse  # noqa: E402
 from .dynamics import StepResponse as StepResponse  # noqa: E402
 from .dynamics import Transient as Transient  # noqa: E402
 from .dynamics import TransientConfig as TransientConfig  # noqa: E402
 from .dynamics import floquet_multipliers as floquet_multipliers  # noqa: E402
+from .dynamics import resonant_step_response as resonant_step_response  # noqa: E402
+from .dynamics import resonant_step_response_jit as resonant_step_response_jit  # noqa: E402
 from .dynamics import simulate as simulate  # noqa: E402
 from .dynamics import step_response as step_response  # noqa: E402
 from .dynamics import step_response_jit as step_response_jit  # noqa: E402

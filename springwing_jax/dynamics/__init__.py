@@ -23,6 +23,9 @@ from ._simulate import simulate as simulate
 from ._simulate import steady_start as steady_start
 from ._simulate import transient as transient
 from ._simulate import transient_jit as transient_jit
+from ._step import ResonantStepResponse as ResonantStepResponse
 from ._step import StepResponse as StepResponse
+from ._step import resonant_step_response as resonant_step_response
+from ._step import resonant_step_response_jit as resonant_step_response_jit
 from ._step import step_response as step_response
 from ._step import step_response_jit as step_response_jit
