@@ -21,8 +21,9 @@ import numpy as np
 
 from .. import __version__
 from .._exported import _source_hash
+from .._integrate import compiler_options
 from .._observable import as_array
-from .._parameters import make_model, parameter_names
+from .._parameters import FLOW, make_model, parameter_names
 from .._point import solve_point
 from .._steady import SolverConfig
 from ._analyses import analysis_solver, solved_parameter, variables
@@ -40,10 +41,12 @@ def output_variables(spec):
 
 @functools.cache
 def chunk_solver(model, form, solver_items):
-    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process)."""
+    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process),
+    compiled with the engine's XLA:CPU options (`_integrate.compiler_options`: 512-bit vectors,
+    bitwise the same results)."""
     config = SolverConfig(**dict(solver_items))
 
-    @jax.jit
+    @functools.partial(jax.jit, compiler_options=compiler_options())
     def run(values):
         system = make_model(model, form, values)
         return jax.vmap(lambda m: solve_point(m, config))(system)
@@ -66,7 +69,7 @@ def traced_chunk(analysis, model, form, solver_items, chunk_size):
         fn = analysis_solver(analysis, model, form, solver_items)
     names = tuple(variables(analysis, model, form))
 
-    @jax.jit
+    @functools.partial(jax.jit, compiler_options=compiler_options())
     def run(values):
         result = fn(values)
         return {n: as_array(getattr(result, n)) for n in names}
@@ -95,8 +98,10 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     try:
         exported = jax.export.deserialize(path.read_bytes())
     except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
+        inputs = parameter_names(model, form) + (
+            tuple(FLOW) if analysis == "flow_response" else ())
         shapes = {n: jax.ShapeDtypeStruct((chunk_size,), np.float64)
-                  for n in parameter_names(model, form) if n != solved_parameter(analysis, form)}
+                  for n in inputs if n != solved_parameter(analysis, form)}
         try:
             exported = jax.export.export(run)(shapes)
             tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
@@ -104,7 +109,7 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
             tmp.replace(path)
         except Exception:  # noqa: BLE001 - an unwritable cache must not stop the sweep
             return run
-    return jax.jit(exported.call)
+    return jax.jit(exported.call, compiler_options=compiler_options())
 
 
 def chunk_starts(spec):
