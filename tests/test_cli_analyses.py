@@ -165,9 +165,11 @@ def test_python_optimal_parallel_against_scipy():
 
 @pytest.mark.slow  # compiles exact second derivatives (once, in the sweep): a minute or two
 def test_sweep_minimum_gradient_is_a_true_minimum():
-    """The sweep's `minimum_gradient` analysis returns a true minimum of `|grad eta|` over
-    `K_hat` (checked with first derivatives only, so the Hessian is compiled once), and the
-    norm it reports is the norm of the gradient there."""
+    """`minimum_gradient_stiffness` (through the sweep's `minimum_gradient` analysis, which
+    vmaps it) returns a true minimum of `|grad eta|` over `K_hat`: no stiffness of a 41-point
+    scan over +-10% (and none at +-1%) has a smaller gradient norm, checked with first
+    derivatives only, so the Hessian search is compiled once in the whole suite; and the norm it
+    reports is the norm of the exact gradient there."""
     ds = _sweep(dict(model="series", form="nondimensional", analysis="minimum_gradient",
                      grid=dict(weis_fogh=[3.0], loss=[0.2])))
     point = ds.isel(weis_fogh=0, loss=0)
@@ -175,8 +177,11 @@ def test_sweep_minimum_gradient_is_a_true_minimum():
     k = float(point["reduced_stiffness"])
     grad = jax.jit(jax.vmap(
         lambda kk: sw.efficiency_gradient(sw.NondimensionalSeries(3.0, kk, 0.2))))
-    norms = np.linalg.norm(np.asarray(grad(jnp.array([0.99 * k, k, 1.01 * k]))), axis=1)
-    assert norms[1] < norms[0] and norms[1] < norms[2], norms
+    near = np.array([0.99 * k, k, 1.01 * k])
+    scan = k * np.linspace(0.9, 1.1, 41)
+    norms = np.linalg.norm(np.asarray(grad(jnp.asarray(np.concatenate([near, scan])))), axis=1)
+    assert norms[1] < norms[0] and norms[1] < norms[2], norms[:3]
+    assert norms[3:].min() >= float(point["gradient_norm"]) * (1 - 1e-9)
     assert float(point["gradient_norm"]) == pytest.approx(norms[1], rel=1e-9)
 
 

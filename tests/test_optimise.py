@@ -11,7 +11,6 @@ from reference import load
 import springwing_jax as sw
 from springwing_jax import (
     efficiency_gradient,
-    minimum_gradient_stiffness,
     optimal_stiffness,
     optimal_stiffness_jit,
 )
@@ -77,20 +76,6 @@ def test_hessian_vector_product_against_finite_differences():
     h = 1e-4
     fd = (_gradient_and_hvp(n, k + h, g)[0] - _gradient_and_hvp(n, k - h, g)[0]) / (2 * h)
     np.testing.assert_allclose(np.asarray(hvp), np.asarray(fd), rtol=1e-5, atol=1e-8)
-
-
-@pytest.mark.slow  # compiles the second-derivative search: several minutes
-def test_minimum_gradient_is_a_true_minimum():
-    n, g = jnp.array(3.0), jnp.array(0.2)
-    res = jax.jit(minimum_gradient_stiffness)(sw.NondimensionalSeries(n, 1.0, g))
-    assert bool(res.converged)
-    k_star = float(res.reduced_stiffness)
-    norms = [float(jnp.linalg.norm(_gradient_and_hvp(n, jnp.array(k), g)[0]))
-             for k in k_star * np.linspace(0.9, 1.1, 41)]
-    assert min(norms) >= float(res.gradient_norm) * (1 - 1e-9)
-    # The reported norm is the norm of the exact gradient at the reported stiffness.
-    direct = float(jnp.linalg.norm(_gradient_and_hvp(n, jnp.array(k_star), g)[0]))
-    assert direct == pytest.approx(float(res.gradient_norm), rel=1e-9)
 
 
 def test_bad_objective():
