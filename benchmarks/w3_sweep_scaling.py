@@ -199,13 +199,15 @@ def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False, stop_
 
 
 def in_process_rate(text, repeats):
-    """Warm points/s of the chunk function `jit(vmap(solve_point))` in this process, on chunks
-    spread evenly over the same grid (the first chunks alone are one corner of it: the
+    """Warm points/s of the sweep's chunk function (`jit(vmap(solve_point))`) in this process,
+    on chunks spread evenly over the same grid (the first chunks alone are one corner of it: the
     smallest value of the first parameter, whose points may converge faster or slower)."""
     from springwing_jax.sweep import _chunks, parse_sweep
 
     spec = parse_sweep(tomllib.loads(text))
-    fn = _chunks.chunk_solver(spec.model, spec.form, tuple(sorted(spec.solver.items())))
+    # The sweep's own chunk function (with the engine's compile options), traced here.
+    fn = _chunks.traced_chunk(spec.analysis, spec.model, spec.form,
+                              tuple(sorted(spec.solver.items())), spec.chunk_size)
     full = max(1, len(_chunks.chunk_starts(spec)) - 1)  # the last chunk is padded: left out
     picks = [i * full // (repeats + 1) for i in range(repeats + 1)]
     values = [_chunks.chunk_values(spec, i * spec.chunk_size, spec.chunk_size)[0]

@@ -41,12 +41,10 @@ def output_variables(spec):
 
 @functools.cache
 def chunk_solver(model, form, solver_items):
-    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process),
-    compiled with the engine's XLA:CPU options (`_integrate.compiler_options`: 512-bit vectors,
-    bitwise the same results)."""
+    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process)."""
     config = SolverConfig(**dict(solver_items))
 
-    @functools.partial(jax.jit, compiler_options=compiler_options())
+    @jax.jit
     def run(values):
         system = make_model(model, form, values)
         return jax.vmap(lambda m: solve_point(m, config))(system)
@@ -61,20 +59,30 @@ def _solver(spec, exported=True):
 
 
 @functools.cache
-def traced_chunk(analysis, model, form, solver_items, chunk_size):
-    """`jit` of the chunk function `values -> {variable: array}`, traced in this process."""
+def _chunk_function(analysis, model, form, solver_items):
+    """`jit` of the chunk function `values -> {variable: array}` (no compile options: it is
+    exported, and nested in the top-level jits below)."""
     if analysis == "steady_state":
         fn = chunk_solver(model, form, solver_items)
     else:
         fn = analysis_solver(analysis, model, form, solver_items)
     names = tuple(variables(analysis, model, form))
 
-    @functools.partial(jax.jit, compiler_options=compiler_options())
+    @jax.jit
     def run(values):
         result = fn(values)
         return {n: as_array(getattr(result, n)) for n in names}
 
     return run
+
+
+@functools.cache
+def traced_chunk(analysis, model, form, solver_items, chunk_size):
+    """The chunk function traced in this process, compiled with the engine's XLA:CPU options
+    (`_integrate.compiler_options`: 512-bit vectors, bitwise the same results; compile options
+    are only accepted on a top-level `jax.jit`)."""
+    return jax.jit(_chunk_function(analysis, model, form, solver_items),
+                   compiler_options=compiler_options())
 
 
 @functools.cache
@@ -87,11 +95,11 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     and versions, and a later process only deserialises it. Any problem with the stored file
     falls back to tracing.
     """
-    run = traced_chunk(analysis, model, form, solver_items, chunk_size)
+    run = _chunk_function(analysis, model, form, solver_items)
     names = tuple(variables(analysis, model, form))
     cache = jax.config.jax_compilation_cache_dir
     if not cache:
-        return run
+        return traced_chunk(analysis, model, form, solver_items, chunk_size)
     key = hashlib.sha256(repr((analysis, model, form, solver_items, chunk_size, names,
                                __version__, _source_hash(), jax.__version__)).encode())
     path = Path(cache) / f"sweep-chunk-{key.hexdigest()[:24]}.jaxexport"
@@ -108,7 +116,7 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
             tmp.write_bytes(exported.serialize())
             tmp.replace(path)
         except Exception:  # noqa: BLE001 - an unwritable cache must not stop the sweep
-            return run
+            return traced_chunk(analysis, model, form, solver_items, chunk_size)
     return jax.jit(exported.call, compiler_options=compiler_options())
 
 
