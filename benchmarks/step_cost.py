@@ -2,13 +2,12 @@
 
 `jit(vmap(step_response))` with the sweeps' fixed-step transient (`SWEEP_TRANSIENT`, 64 steps
 per period, 20% step) over N non-dimensional points (default 512; N in [1, 10], K_hat in
-[0.8, 2], gamma 0.1), for 1 and for 40 periods after the step: compile time and the best of 3
-warm runs. The difference of the two runs over 39 x 64 steps is the transient loop's cost per
-point per step; `python -m benchmarks --only W5` times the whole 1e4-point analysis.
+[0.8, 2], gamma 0.1), for 1 and for 40 periods after the step: compile time and the median of
+3 warm runs (`_harness`). The difference of the two runs over 39 x 64 steps is the transient
+loop's cost per point per step; `python -m benchmarks --only W5` times the whole 1e4-point analysis.
 """
 
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -17,6 +16,8 @@ import numpy as np
 import springwing_jax as sw
 from springwing_jax import dynamics as dy
 from springwing_jax.dynamics._step import SWEEP_TRANSIENT
+
+from ._harness import compile_jit, time_warm
 
 
 def main(n=512):
@@ -28,17 +29,10 @@ def main(n=512):
     for periods in (1, 40):
         fn = jax.jit(jax.vmap(lambda s, p=periods: dy.step_response(
             s, amplitude_ratio=1.2, periods=p, transient_config=SWEEP_TRANSIENT)))
-        t0 = time.perf_counter()
-        compiled = fn.lower(model).compile()
-        compile_s = time.perf_counter() - t0
-        jax.block_until_ready(compiled(model))
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled(model))
-            times.append(time.perf_counter() - t0)
-        runs[periods] = min(times)
-        print(f"periods={periods} points={N.size} compile={compile_s:.1f} s "
+        compiled, ctime = compile_jit(fn, model)
+        _, timing = time_warm(compiled, model, repeats=3)
+        runs[periods] = timing["median_s"]
+        print(f"periods={periods} points={N.size} compile={ctime['total_s']:.1f} s "
               f"run={runs[periods]:.3f} s ({runs[periods] / N.size * 1e3:.3f} ms per point)",
               flush=True)
     steps = 39 * SWEEP_TRANSIENT.steps_per_period
