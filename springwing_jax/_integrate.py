@@ -69,18 +69,19 @@ def rk_step(rates, phase, stage_rotations, y, h, tableau):
     """
     a, b, _ = tableau
     s0, c0 = phase
+    add, mul = jax.lax.add, jax.lax.mul
     ks = []
     for i, ai in enumerate(a):
         yi = y
         for aij, kj in zip(ai, ks):
             if aij != 0.0:
-                yi = tuple(u + (h * aij) * k for u, k in zip(yi, kj))
+                yi = tuple(add(u, mul(h * aij, k)) for u, k in zip(yi, kj))
         sd, cd = stage_rotations[i]
-        ks.append(rates((s0 * cd + c0 * sd, c0 * cd - s0 * sd), yi))
+        ks.append(rates((add(mul(s0, cd), mul(c0, sd)), jax.lax.sub(mul(c0, cd), mul(s0, sd))), yi))
     out = y
     for bi, ki in zip(b, ks):
         if bi != 0.0:
-            out = tuple(u + (h * bi) * k for u, k in zip(out, ki))
+            out = tuple(add(u, mul(h * bi, k)) for u, k in zip(out, ki))
     return out
 
 
