@@ -119,18 +119,16 @@ def _stacked_integrate(rates, t0, y0, length, steps, tableau, save_nodes=False):
 
 
 @contextlib.contextmanager
-def _patched(start_jacobian=None, integrate=None):
-    """The engine with its start Jacobian and/or its integrator (in the shooting flow and the
-    Floquet scan) replaced while tracing."""
-    saved = (_steady._start_jacobian, _flow.integrate, _floquet.integrate)
+def _patched(integrate=None):
+    """The engine with its integrator (in the shooting flow and the Floquet scan) replaced
+    while tracing."""
+    saved = (_flow.integrate, _floquet.integrate)
     try:
-        if start_jacobian is not None:
-            _steady._start_jacobian = start_jacobian
         if integrate is not None:
             _flow.integrate = _floquet.integrate = integrate
         yield
     finally:
-        _steady._start_jacobian, _flow.integrate, _floquet.integrate = saved
+        _flow.integrate, _floquet.integrate = saved
 
 
 _REAL = _integrate_variant()

@@ -12,6 +12,7 @@ search instead of once per call site (the difference is a factor of 5 in compile
 
 import equinox as eqx
 import jax
+import jax.extend
 import jax.numpy as jnp
 
 
@@ -69,11 +70,19 @@ def search(fn, grid, *, half_width=False, iters=48):
     total = n + stages * iters
     idx = jnp.arange(n)
 
-    def value_and_derivative(x):
+    def traced(x):
         (v, aux), (dv, _) = jax.jvp(fn, (x,), (jnp.ones_like(x),))
         return v, dv, aux
 
-    v0, d0, aux0 = jax.eval_shape(value_and_derivative, grid[0])
+    # Traced once: the shapes of `aux` and the loop body share that trace (the solver inside
+    # `fn` is the bulk of the program, and tracing it takes seconds).
+    closed, shapes = jax.make_jaxpr(traced, return_shape=True)(grid[0])
+    structure = jax.tree.structure(shapes)
+
+    def value_and_derivative(x):
+        return jax.tree.unflatten(structure, jax.extend.core.jaxpr_as_fun(closed)(x))
+
+    v0, d0, aux0 = shapes
     zero = jnp.zeros((), grid.dtype)
     false = jnp.array(False)
     init = _SearchState(
