@@ -103,18 +103,28 @@ def _unpack(z, n):
 def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     """Integrate `y' = rates((sin t, cos t), y)` over `[t0, t0 + length]` in `steps` equal steps.
 
-    `length` (`t1_minus_t0`) must be a Python float, so that every step's phase offset is a
-    constant. The state is a tuple of arrays.
+    `length` (`t1_minus_t0`) is a Python number on the engine's paths, so that every step's
+    phase offset and stage rotation is a constant. It may instead be an array (traced, of the
+    states' shape: one span per point under `vmap`), for a span only known at run time (the
+    step response's piece up to the drive's change); the step, its stage rotations and the
+    steps' phase offsets are then computed from it, at the cost of `steps + len(c)` sines and
+    cosines per point. The state is a tuple of arrays.
 
     **Returns:** the final state, and if `save_nodes` the states at all `steps + 1` nodes
     (a tuple of arrays of shape `(steps + 1,)`).
     """
-    h = t1_minus_t0 / steps
     c = np.asarray(tableau[2])
-    stage_rot = tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in c)
-    offsets = h * np.arange(steps)
+    if isinstance(t1_minus_t0, (int, float)):
+        h = t1_minus_t0 / steps
+        stage_rot = tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in c)
+        offsets = h * np.arange(steps)
+        xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
+    else:
+        h = jnp.asarray(t1_minus_t0, float) / steps
+        stage_rot = tuple((jnp.sin(ci * h), jnp.cos(ci * h)) for ci in c)
+        offsets = jnp.arange(steps, dtype=h.dtype).reshape((steps,) + (1,) * h.ndim) * h
+        xs = (jnp.sin(offsets), jnp.cos(offsets))
     s0, c0 = jnp.sin(t0), jnp.cos(t0)
-    xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
     n = len(y0)
     # The carry is packed in complex pairs (the arithmetic stays real): XLA:CPU computes each
     # carried array in its own loop fusion, every one repeating the Runge-Kutta stage chain, so

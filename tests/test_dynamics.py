@@ -257,3 +257,78 @@ def test_flow_radius_must_be_positive():
     with pytest.raises(ValueError, match="dimensional"):
         dy.simulate(sw.NondimensionalSeries(3.0, 1.2, 0.1), 10.0,
                     flow=dy.Flow(jnp.asarray(0.3), jnp.asarray(0.07)))
+
+
+
+# The fixed-step step response (the engine's `lax.scan` Dopri8, `fixed_step_transient`).
+FAST_PERIODS = 12
+STEP_KINDS = ("nondimensional series", "dimensional series", "dimensional parallel")
+
+
+def _step_models(kind):
+    """Two points of one kind: non-dimensional series, dimensional series, parallel."""
+    two = lambda *v: jnp.asarray(v, dtype=float)  # noqa: E731
+    wing = {k: two(v, v) for k, v in WING.items() if k != "frequency"}
+    if kind == "nondimensional series":
+        return sw.NondimensionalSeries(two(1.5, 6.0), two(0.9, 1.8), two(0.0, 0.25))
+    if kind == "dimensional series":
+        return sw.SeriesSpringWing(**wing, motor_amplitude=two(AMP0, AMP1),
+                                   frequency=two(0.8, 1.2))
+    return sw.ParallelSpringWing(**wing, torque_amplitude=two(0.02, 0.05),
+                                 frequency=two(0.9, 1.1))
+
+
+@jax.jit
+@jax.vmap
+def _three_transients(model):
+    """One point's step response (20% step) by the fixed-step path (`SWEEP_TRANSIENT`: the
+    engine's Dopri8 scan) and by the adaptive diffrax transient, from one pair of steady
+    states; and the same fixed-step method by diffrax: Dopri8 on the same nodes (`StepTo` from
+    the old orbit's velocity reversal to the step, then the fixed-step `transient`, the path
+    the step response took before the engine's scan), as per-period amplitudes and net work."""
+    import diffrax as dfx
+
+    from springwing_jax.dynamics._drives import AmplitudeStep
+    from springwing_jax.dynamics._step import SWEEP_TRANSIENT, _response, _steady_pair
+
+    config = sw.SolverConfig()
+    pair = _steady_pair(model, None, 1.2, config)
+    fast = _response(pair, FAST_PERIODS, SWEEP_TRANSIENT, config)
+    adaptive = _response(pair, FAST_PERIODS, dy.TransientConfig(), config)
+    system, _, new, (phase0, p0), _, _, work_after = pair
+    tau0 = jnp.mod(phase0, 2 * jnp.pi) - 2 * jnp.pi
+    y0 = jnp.stack([p0] + [jnp.zeros_like(p0)] * 6)
+    nodes = jnp.linspace(tau0, 0.0, SWEEP_TRANSIENT.steps_per_period + 1)
+    pre = dfx.diffeqsolve(dfx.ODETerm(system.canonical().vector_field), dfx.Dopri8(), tau0,
+                          0.0, None, y0, stepsize_controller=dfx.StepTo(nodes))
+    s, w = system.angle_scale(), system.omega
+    ts = jnp.arange(FAST_PERIODS + 1.0) * 2 * jnp.pi / w
+    run = dy.transient(system, ts, drive=AmplitudeStep(jnp.zeros_like(new), new),
+                       initial=s * jnp.stack([pre.ys[-1, 0], w * pre.ys[-1, 1]]),
+                       config=SWEEP_TRANSIENT)
+    same_amps = s * jnp.hypot(jnp.diff(run.fourier_sin), jnp.diff(run.fourier_cos)) / jnp.pi
+    fast_work = fast.transient_energy + FAST_PERIODS * work_after
+    return fast, adaptive, same_amps, fast_work, run.work_motor_net[-1] - run.work_motor_net[0]
+
+
+@pytest.mark.parametrize("kind", STEP_KINDS)
+def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
+    """`step_response`'s fixed-step path (the engine's Dopri8 scan, `SWEEP_TRANSIENT`'s 64
+    steps per period) against its adaptive rtol-1e-10 diffrax transient (`TransientConfig()`),
+    a different integrator, at the accuracy the docstring states for 64 steps: per-period
+    amplitudes within 1e-6 (relative), the same rise periods, `transient_energy` within 3e-3.
+    And against the same method by diffrax (`_three_transients`) to 1e-10: what differs there
+    is only the integrator's implementation."""
+    fast, ref, same_amps, fast_work, same_work = _three_transients(_step_models(kind))
+    assert np.all(np.asarray(fast.converged)) and np.all(np.asarray(ref.converged))
+    amps, ref_amps = np.asarray(fast.amplitudes), np.asarray(ref.amplitudes)
+    # The step really moves the amplitude (else the comparisons below would be vacuous).
+    assert np.all(np.abs(ref_amps[:, -1] / np.asarray(ref.amplitude_before) - 1) > 0.05)
+    np.testing.assert_allclose(amps, ref_amps, rtol=1e-6, atol=0)
+    for name in ("rise_periods_63", "rise_periods_90"):
+        np.testing.assert_array_equal(np.asarray(getattr(fast, name)),
+                                      np.asarray(getattr(ref, name)))
+    np.testing.assert_allclose(np.asarray(fast.transient_energy),
+                               np.asarray(ref.transient_energy), rtol=3e-3, atol=0)
+    np.testing.assert_allclose(amps, np.asarray(same_amps), rtol=1e-10, atol=0)
+    np.testing.assert_allclose(np.asarray(fast_work), np.asarray(same_work), rtol=1e-10, atol=0)

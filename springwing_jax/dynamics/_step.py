@@ -6,10 +6,11 @@ steady state has its drive amplitude stepped at the start of a drive period; how
 the wing amplitude settle on the new steady state, against the Weis-Fogh number `N`?
 
 Both steady states are the engine's exact periodic orbits (`solve_point`); only the transient
-between them is integrated (diffrax, `_simulate.py`), from the exact old orbit at drive phase 0.
-The wing amplitude of period `k` (counted from 1 after the step) is the first-harmonic
-amplitude of that period, from the running Fourier integrals of the transient, so no sampling
-enters it.
+between them is integrated, from the exact old orbit's last velocity reversal before drive
+phase 0: at fixed steps by the engine's own Dopri8 `lax.scan` (`_integrate.py`) on the
+canonical equation (`_canonical.py`), adaptively by diffrax (`_simulate.py`). The wing
+amplitude of period `k` (counted from 1 after the step) is the first-harmonic amplitude of that
+period, from its Fourier integrals, so no sampling enters it.
 """
 
 import dataclasses
@@ -19,8 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._canonical import WORK_MOTOR
-from .._flow import first_harmonic, half_period
+from .._canonical import ANGLE, FOURIER_COS, FOURIER_SIN, VELOCITY, WORK_MOTOR
+from .._flow import first_harmonic, half_period, tableau
+from .._integrate import integrate, tableau_from_diffrax
 from .._observable import observable
 from .._point import WORK_UNIT
 from .._steady import SolverConfig, Status, steady_state
@@ -150,6 +152,67 @@ def _with_amplitude(model, amplitude):
     return eqx.tree_at(lambda m: getattr(m, name), model, amplitude)
 
 
+def _tableau(solver):
+    """The fixed-step tableau of a `TransientConfig.solver`: Dopri8 (the engine's) or Tsit5."""
+    if solver == "dopri8":
+        return tableau()
+    import diffrax as dfx
+
+    return tableau_from_diffrax(dfx.Tsit5)
+
+
+def fixed_step_transient(osc, drive_after, tau0, p0, periods, steps, tab):
+    """The step response's transient on the engine's fixed-step integrator (`integrate`).
+
+    From the old orbit's velocity reversal `(tau0, (p0, 0))` (`tau0` in `[-2 pi, 0)`) under
+    `osc`'s drive to drive phase 0 in `steps` equal steps (a traced span), then `periods`
+    periods of `steps` steps each under the drive `drive_after` (canonical units), every period
+    from drive phase 0 with its Fourier and motor-work integrals started at zero.
+
+    **Returns:** `(fs, fc, work, success)`: per period `integral p sin tau`, `integral p cos tau`
+    and the net motor work (canonical, shape `(periods,)`), and whether every number is finite.
+    """
+    zero = jnp.zeros_like(p0)
+
+    def dynamics(sc, y):
+        return osc.rates(sc, y)[:2]
+
+    y = integrate(dynamics, tau0, (p0, zero), -tau0, steps, tab)
+    after = osc.with_drive(drive_after + 0 * osc.drive)
+
+    def rates(sc, y):
+        # The work states the step response does not read are left out of the carry (XLA
+        # drops their arithmetic): five states where `STATE_SIZE` carries seven.
+        p, v, fs, fc, work = y
+        r = after.rates(sc, (p, v, fs, fc, zero, work, zero))
+        return r[ANGLE], r[VELOCITY], r[FOURIER_SIN], r[FOURIER_COS], r[WORK_MOTOR]
+
+    def period(pv, _):
+        out = integrate(rates, 0.0, pv + (zero, zero, zero), 2 * np.pi, steps, tab)
+        return out[:2], out[2:]
+
+    y_end, (fs, fc, work) = jax.lax.scan(period, y, None, length=periods)
+    finite = jnp.all(jnp.isfinite(jnp.stack(y_end))) & jnp.all(
+        jnp.isfinite(jnp.stack([fs, fc, work])))
+    return fs, fc, work, finite
+
+
+def _diffrax_transient(system, new, tau0, angle0, periods, transient_config, config):
+    """The step response's transient by `transient` (diffrax), sampled at the period
+    boundaries: per-period Fourier integrals and motor work (canonical) as for
+    `fixed_step_transient`."""
+    plant = plant_of(system, 1.0)
+    period = 2 * jnp.pi / plant.omega
+    s0 = plant.angle_scale
+    initial = jnp.stack([s0 * angle0, jnp.zeros_like(s0)])
+    ts = period * jnp.arange(periods + 1.0)
+    drive = AmplitudeStep(time=jnp.zeros_like(new), amplitude=new)
+    run = transient(system, ts, drive=drive, initial=initial, config=transient_config,
+                    solver_config=config, t0=tau0 / plant.omega)
+    return (jnp.diff(run.fourier_sin), jnp.diff(run.fourier_cos),
+            jnp.diff(run.work_motor_net) / plant.work_unit, run.success)
+
+
 def _first_period(fraction, level):
     hit = fraction >= level
     k = jnp.argmax(hit)
@@ -172,18 +235,26 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
 
     **Returns:** a `StepResponse`. Never raises under `vmap`; `converged` flags failures.
 
-    **Cost and accuracy.** The transient takes fixed Dopri8 steps (`STEP_TRANSIENT`, 256 per
-    period, from drive phase 0 so that every period boundary is a step end), so a vmapped batch
-    advances in lockstep instead of at the pace of its slowest point under the adaptive
-    controller. The drag is only C^1 at velocity reversals, so the error falls irregularly
-    (order 3-4). Measured against the adaptive rtol-1e-10 transient on 60 points
-    (`N` 1..10, `K_hat` 0.8..2, `gamma` 0..0.3, 40 periods, 20% step), largest relative error of
-    a per-period amplitude: 4.9e-6 (32 steps), 7.0e-7 (64), 1.5e-7 (96), 8.3e-8 (128),
-    2.7e-8 (192), 1.2e-8 (256); `rise_periods_63` / `_90` agreed at every point for all of
-    these; `transient_energy` (a small difference of works) to 2.6e-3 (64) and 3.4e-5 (256)
-    relative. On the paper's wing (30 -> 40 deg) the 256-step amplitudes are within 1.9e-10 of a
-    dense scipy DOP853 transient (64 steps: 6.4e-8). `TransientConfig()` gives the adaptive
-    solve.
+    **Cost and accuracy.** With `transient_config.steps_per_period` an integer (the default
+    `STEP_TRANSIENT`, 256 per period; the sweeps' `SWEEP_TRANSIENT`, 64) the transient takes
+    fixed Dopri8 steps on the engine's own `lax.scan` integrator (`fixed_step_transient`):
+    `steps_per_period` equal steps from the old orbit's velocity reversal to the step, then
+    each period from drive phase 0 (every period boundary a step end) with its Fourier and work
+    integrals started at zero, so a vmapped batch advances in lockstep instead of at the pace
+    of its slowest point under the adaptive controller. Not `diffrax.diffeqsolve` with
+    `ConstantStepSize` (what `transient` does at fixed steps, the same method): its per-step
+    overhead dominates a system this small, 9.4 us per point per step against 84 ns on the scan
+    (112x, 64 points, same process; `python -m benchmarks.step_cost --baseline`). The drag is
+    only C^1 at velocity reversals, so the error falls irregularly (order 3-4). Measured against
+    the adaptive rtol-1e-10 transient on 60 series points (`N` 1..10, `K_hat` 0.8..2, `gamma`
+    0..0.3, 40 periods, 20% step; `python -m benchmarks.step_cost --accuracy`), largest
+    relative error of a per-period amplitude: 4.5e-6 (32 steps), 6.8e-7 (64), 2.0e-7 (96),
+    7.2e-8 (128), 2.3e-8 (192), 1.2e-8 (256), the same within 1.5x on 64 parallel points;
+    `rise_periods_63` / `_90` agreed at every point for all of these; `transient_energy` (a
+    small difference of works) to 2.3e-3 (64) and 4.1e-5 (256) relative (parallel: 1.2e-2 and
+    5.6e-5). On the paper's wing (30 -> 40 deg) the 256-step amplitudes are within 1.9e-10 of
+    a dense scipy DOP853 transient (64 steps: 6.4e-8). `TransientConfig()` gives the adaptive
+    diffrax solve (`transient`), the reference of these figures.
     """
     if (new_amplitude is None) == (amplitude_ratio is None):
         raise ValueError("step_response: give exactly one of new_amplitude and amplitude_ratio")
@@ -194,27 +265,33 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
             v = np.asarray(value, float)
             if not (np.all(np.isfinite(v)) and np.all(v > 0)):
                 raise ValueError(f"{name} must be positive, got {float(v.ravel()[0])!r}")
-    system, old, new, (phase0, angle0), converged, (amp0, amp1), work_after = _steady_pair(
-        model, new_amplitude, amplitude_ratio, config)
+    pair = _steady_pair(model, new_amplitude, amplitude_ratio, config)
+    return _response(pair, periods, transient_config, config)
+
+
+def _response(pair, periods, transient_config, config):
+    """`step_response` from the `_steady_pair`: the transient and what is read from it."""
+    system, old, new, (phase0, angle0), converged, (amp0, amp1), work_after = pair
     # Start on the old orbit at its velocity reversal before drive phase 0 (`tau0 - 2 pi`,
-    # the state `(s p0, 0)` exactly), under the old drive; the drive steps at `t = 0`.
-    plant = plant_of(system, 1.0)
-    period = 2 * jnp.pi / plant.omega
+    # the canonical state `(p0, 0)` exactly), under the old drive; the drive steps at `t = 0`.
     tau0 = jnp.mod(phase0, 2 * jnp.pi) - 2 * jnp.pi
-    s0 = plant.angle_scale
-    initial = jnp.stack([s0 * angle0, jnp.zeros_like(s0)])
-    ts = period * jnp.arange(periods + 1.0)
-    drive = AmplitudeStep(time=jnp.zeros_like(new), amplitude=new)
-    run = transient(system, ts, drive=drive, initial=initial, config=transient_config,
-                    solver_config=config, t0=tau0 / plant.omega)
-    # Per-period first harmonic: differences of the running Fourier integrals (canonical), in
-    # units of the after-step plant's angle scale.
-    a = jnp.diff(run.fourier_sin) / jnp.pi
-    b = jnp.diff(run.fourier_cos) / jnp.pi
-    amps = s0 * jnp.sqrt(a**2 + b**2)
+    s0 = system.angle_scale()
+    if transient_config.steps_per_period is None:
+        fs, fc, work, success = _diffrax_transient(system, new, tau0, angle0, periods,
+                                                   transient_config, config)
+    else:
+        # The canonical drive is the drive amplitude in units of the old one (series: motor
+        # angle in units of `s`, the old motor amplitude; parallel: torque in units of
+        # `I w^2 s`, the old torque amplitude).
+        fs, fc, work, success = fixed_step_transient(
+            system.canonical(), new / old, tau0, angle0, periods,
+            transient_config.steps_per_period, _tableau(transient_config.solver))
+    # Per-period first harmonic from the period's Fourier integrals (canonical), in units of
+    # `system`'s angle scale; works in its canonical work unit.
+    amps = s0 * jnp.sqrt(fs**2 + fc**2) / jnp.pi
     fraction = (amps - amp0) / (amp1 - amp0)
-    energy = run.work_motor_net[-1] - run.work_motor_net[0] - periods * work_after
-    ok = converged & run.success
+    energy = system.work_scale() * jnp.sum(work) - periods * work_after
+    ok = converged & success
     nan = jnp.nan
     return StepResponse(
         amplitudes=jnp.where(ok, amps, nan),
