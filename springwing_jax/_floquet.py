@@ -23,26 +23,52 @@ from ._flow import tableau
 from ._integrate import integrate
 
 
+def with_variations(osc, rates):
+    """`rates` of a state tuple that starts with `(p, p')`, extended by the variational equation
+    of `(p, p')`: four more states, appended last, the columns `(dp, dp')` per unit `dp0` and
+    per unit `dp0'` (start them at `VARIATIONS_START`).
+
+    For both models the acceleration's partials are `-K` (angle) and `-(gamma K + 2 c |p'|)`
+    (velocity). Integrating this with the orbit costs four states, where forward mode through
+    the flow (`jax.jacfwd`) costs as much as the whole solve again under `vmap`; `solve_point`
+    integrates it in the same pass as the observables (`_observables.period_observables`).
+    """
+
+    def augmented(sc, y):
+        base, (a, b, c, d) = y[:-4], y[-4:]
+        v = base[1]
+        damping = osc.loss * osc.stiffness + 2 * osc.drag * jnp.abs(v)
+        return tuple(rates(sc, base)) + (b, -osc.stiffness * a - damping * b, d,
+                                         -osc.stiffness * c - damping * d)
+
+    return augmented
+
+
+def variations_start(like):
+    """The start of the four variational states of `with_variations`: the identity."""
+    zero, one = jnp.zeros_like(like), jnp.ones_like(like)
+    return (one, zero, zero, one)
+
+
+def jacobian_of(y_end):
+    """The 2 x 2 `d(p, p')(end) / d(p, p')(start)` from a `with_variations` state."""
+    a, b, c, d = y_end[-4:]
+    return jnp.stack([jnp.stack([a, c]), jnp.stack([b, d])])
+
+
 def half_period_jacobian(osc, tau0, p0, steps):
     """`J = d(p, p')(tau0 + pi) / d(p, p')(tau0)` along the orbit from the reversal `(p0, 0)`.
 
-    Integrates the variational equation with the orbit (6 states, the same fixed-step
-    Dormand-Prince 8 steps as the shooting): for both models the acceleration's partials are
-    `-K` (angle) and `-(gamma K + 2 c |p'|)` (velocity). Cheaper than forward mode through the
-    flow (`jax.jacfwd`), which costs as much as the whole solve again under `vmap`.
+    Integrates the variational equation with the orbit (`with_variations`: 6 states, the same
+    fixed-step Dormand-Prince 8 steps as the shooting).
     """
 
-    def rates(sc, y):
-        p, v, a, b, c, d = y
-        damping = osc.loss * osc.stiffness + 2 * osc.drag * jnp.abs(v)
-        acc = osc.acceleration(sc, p, v)
-        return (v, acc, b, -osc.stiffness * a - damping * b, d,
-                -osc.stiffness * c - damping * d)
+    def orbit(sc, y):
+        return y[1], osc.acceleration(sc, y[0], y[1])
 
-    zero, one = jnp.zeros_like(p0), jnp.ones_like(p0)
-    y1 = integrate(rates, tau0, (p0, zero, one, zero, zero, one), float(np.pi), steps,
-                   tableau())
-    return jnp.stack([jnp.stack([y1[2], y1[4]]), jnp.stack([y1[3], y1[5]])])
+    y0 = (p0, jnp.zeros_like(p0)) + variations_start(p0)
+    y1 = integrate(with_variations(osc, orbit), tau0, y0, float(np.pi), steps, tableau())
+    return jacobian_of(y1)
 
 
 def multipliers_from_half_jacobian(jac):

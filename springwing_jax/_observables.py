@@ -9,9 +9,12 @@ RECTIFIED motor work has kinks where the motor power changes sign and has its ow
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
-from ._canonical import ANGLE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
-from ._flow import first_harmonic, half_period
+from ._canonical import ANGLE, STATE_SIZE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
+from ._floquet import jacobian_of, variations_start, with_variations
+from ._flow import first_harmonic, half_period, tableau
+from ._integrate import integrate
 from ._rectified import rectified_motor_work
 
 
@@ -19,6 +22,8 @@ class PeriodObservables(eqx.Module):
     """First-harmonic fit and works over one steady period, canonical units.
 
     Works are in units of `I w^2 s^2` (s the canonical angle scale); their ratios are unitless.
+    `half_jacobian` is the half-period Jacobian `d(p, p')(tau0 + pi) / d(p, p')(tau0)` of the
+    orbit, whose eigenvalues give its Floquet multipliers (`_floquet.py`).
     """
 
     amplitude: jnp.ndarray
@@ -27,6 +32,7 @@ class PeriodObservables(eqx.Module):
     work_structural: jnp.ndarray
     work_motor_net: jnp.ndarray
     work_motor_positive: jnp.ndarray
+    half_jacobian: jnp.ndarray
 
     @property
     def efficiency(self):
@@ -49,11 +55,14 @@ def period_observables(ss, steps):
 
     **Returns:** a `PeriodObservables`. Works are doubled from the half period, which is exact
     for the half-wave-symmetric orbit (every integrand is even under `y -> -y, tau -> tau + pi`).
+    The observables' states and the variational equation of the Floquet analysis are one
+    integration (one scan to trace and compile instead of two).
     """
     osc = ss.oscillator
-    y1, nodes = half_period(
-        osc, ss.phase_start, ss.angle_start, steps, observables=True, save_nodes=True
-    )
+    p0 = ss.angle_start
+    y0 = (p0,) + (jnp.zeros_like(p0),) * (STATE_SIZE - 1) + variations_start(p0)
+    y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi),
+                          steps, tableau(), save_nodes=True)
     alpha, beta = first_harmonic(y1)
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),
@@ -61,7 +70,8 @@ def period_observables(ss, steps):
         work_aero=2 * y1[WORK_AERO],
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes),
+        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes[:STATE_SIZE]),
+        half_jacobian=jacobian_of(y1),
     )
 
 

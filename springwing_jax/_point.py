@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from ._floquet import floquet_modulus, half_period_jacobian, settling_periods
+from ._floquet import floquet_modulus, settling_periods
 from ._observable import observable
 from ._observables import period_observables, period_timeseries
 from ._steady import SolverConfig, Status, steady_state
@@ -89,8 +89,7 @@ def solve_point(model: AbstractSpringWing, config: SolverConfig = SolverConfig()
     scale = model.angle_scale()
     work = model.work_scale()
     nan = jnp.full_like(obs.amplitude, jnp.nan)
-    modulus = floquet_modulus(
-        half_period_jacobian(osc, ss.phase_start, ss.angle_start, config.steps))
+    modulus = floquet_modulus(obs.half_jacobian)
     status = Status.where((ss.status == Status.converged) & ~(modulus < 1), Status.unstable,
                           ss.status)
     converged = status == Status.converged

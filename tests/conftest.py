@@ -102,3 +102,37 @@ LONGEST_FIRST = [
 def pytest_collection_modifyitems(config, items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
+
+
+# `SPRINGWING_TEST_COMPILE_REPORT=FILE pytest ...`: one JSON line per test with the seconds this
+# process spent tracing, lowering and compiling during it (JAX's monitoring events; programs
+# compiled in subprocesses are not counted). A tool for keeping the suite fast; off by default.
+_COMPILE_REPORT = os.environ.get("SPRINGWING_TEST_COMPILE_REPORT")
+if _COMPILE_REPORT:
+    import json
+    import time
+
+    import jax.monitoring
+    import pytest
+
+    _SPENT = {}
+    _EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace",
+               "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
+               "/jax/core/compile/backend_compile_duration": "compile"}
+
+    def _listen(name, seconds, **_):
+        if name in _EVENTS:
+            key = _EVENTS[name]
+            _SPENT[key] = _SPENT.get(key, 0.0) + seconds
+            _SPENT[key + "_n"] = _SPENT.get(key + "_n", 0) + 1
+
+    jax.monitoring.register_event_duration_secs_listener(_listen)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _SPENT.clear()
+        start = time.perf_counter()
+        yield
+        row = dict(test=item.nodeid, wall=time.perf_counter() - start, **_SPENT)
+        with open(_COMPILE_REPORT, "a") as f:
+            f.write(json.dumps(row) + "\n")
