@@ -6,9 +6,10 @@
    the same tolerances; the two agree to the reported difference. Step counts (accepted and
    rejected) show what the drag's velocity reversals cost the error control.
 2. The step-response analysis over 1e4 non-dimensional points (`N` in [1, 10], `K_hat` in
-   [0.8, 2], `gamma = 0.1`) with the sweeps' fixed steps, compile time apart: target under a
-   minute on the 2-core machine; its per-period amplitudes and rise periods against the
-   adaptive rtol-1e-10 transient on 32 of the points.
+   [0.8, 2], `gamma = 0.1`) with the sweeps' fixed steps (the engine's Dopri8 scan), timed cold
+   as a sweep runs it, compile included (and reported apart): target under a minute on the
+   2-core machine; its per-period amplitudes and rise periods against the adaptive rtol-1e-10
+   transient on 32 of the points.
 3. diffrax on the hot path: the shooting solve (same start, same Broyden iterations) with its
    half-period flow by `diffrax.diffeqsolve` (fixed steps, `ForwardMode`; the implicit-function
    gradient by `RecursiveCheckpointAdjoint`, `w5_hot_path.py`) against the engine's `lax.scan`,
