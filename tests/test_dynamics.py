@@ -278,14 +278,18 @@ def _step_models(kind):
                                  frequency=two(0.9, 1.1))
 
 
-@jax.jit
-@jax.vmap
-def _three_transients(model):
+@functools.partial(jax.jit, static_argnums=1)
+def _step_transients(models, same_method):
+    return jax.vmap(lambda m: _transients_of(m, same_method))(models)
+
+
+def _transients_of(model, same_method):
     """One point's step response (20% step) by the fixed-step path (`SWEEP_TRANSIENT`: the
     engine's Dopri8 scan) and by the adaptive diffrax transient, from one pair of steady
-    states; and the same fixed-step method by diffrax: Dopri8 on the same nodes (`StepTo` from
-    the old orbit's velocity reversal to the step, then the fixed-step `transient`, the path
-    the step response took before the engine's scan), as per-period amplitudes and net work."""
+    states; if `same_method`, also the same fixed-step method by diffrax: Dopri8 on the same
+    nodes (`StepTo` from the old orbit's velocity reversal to the step, then the fixed-step
+    `transient`, the path the step response took before the engine's scan), as per-period
+    amplitudes and net work."""
     import diffrax as dfx
 
     from springwing_jax.dynamics._drives import AmplitudeStep
@@ -295,6 +299,8 @@ def _three_transients(model):
     pair = _steady_pair(model, None, 1.2, config)
     fast = _response(pair, FAST_PERIODS, SWEEP_TRANSIENT, config)
     adaptive = _response(pair, FAST_PERIODS, dy.TransientConfig(), config)
+    if not same_method:
+        return fast, adaptive
     system, _, new, (phase0, p0), _, _, work_after = pair
     tau0 = jnp.mod(phase0, 2 * jnp.pi) - 2 * jnp.pi
     y0 = jnp.stack([p0] + [jnp.zeros_like(p0)] * 6)
@@ -308,7 +314,8 @@ def _three_transients(model):
                        config=SWEEP_TRANSIENT)
     same_amps = s * jnp.hypot(jnp.diff(run.fourier_sin), jnp.diff(run.fourier_cos)) / jnp.pi
     fast_work = fast.transient_energy + FAST_PERIODS * work_after
-    return fast, adaptive, same_amps, fast_work, run.work_motor_net[-1] - run.work_motor_net[0]
+    return fast, adaptive, (same_amps, fast_work,
+                            run.work_motor_net[-1] - run.work_motor_net[0])
 
 
 @pytest.mark.parametrize("kind", STEP_KINDS)
@@ -317,9 +324,12 @@ def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
     steps per period) against its adaptive rtol-1e-10 diffrax transient (`TransientConfig()`),
     a different integrator, at the accuracy the docstring states for 64 steps: per-period
     amplitudes within 1e-6 (relative), the same rise periods, `transient_energy` within 3e-3.
-    And against the same method by diffrax (`_three_transients`) to 1e-10: what differs there
-    is only the integrator's implementation."""
-    fast, ref, same_amps, fast_work, same_work = _three_transients(_step_models(kind))
+    On the sweeps' kind (non-dimensional series) also against the same method by diffrax
+    (`_transients_of`) to 1e-10: what differs there is only the integrator's implementation
+    (the other kinds share that code past their steady states and units, which the adaptive
+    comparison checks)."""
+    same_method = kind == "nondimensional series"
+    fast, ref, *same = _step_transients(_step_models(kind), same_method)
     assert np.all(np.asarray(fast.converged)) and np.all(np.asarray(ref.converged))
     amps, ref_amps = np.asarray(fast.amplitudes), np.asarray(ref.amplitudes)
     # The step really moves the amplitude (else the comparisons below would be vacuous).
@@ -330,5 +340,22 @@ def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
                                       np.asarray(getattr(ref, name)))
     np.testing.assert_allclose(np.asarray(fast.transient_energy),
                                np.asarray(ref.transient_energy), rtol=3e-3, atol=0)
-    np.testing.assert_allclose(amps, np.asarray(same_amps), rtol=1e-10, atol=0)
-    np.testing.assert_allclose(np.asarray(fast_work), np.asarray(same_work), rtol=1e-10, atol=0)
+    if same_method:
+        same_amps, fast_work, same_work = same[0]
+        np.testing.assert_allclose(amps, np.asarray(same_amps), rtol=1e-10, atol=0)
+        np.testing.assert_allclose(np.asarray(fast_work), np.asarray(same_work), rtol=1e-10,
+                                   atol=0)
+
+
+def test_integrate_with_a_traced_span_equals_the_static_span():
+    """`integrate` given its span as an array (the step response's piece up to the step)
+    takes the same steps as with a Python float: the same states to rounding."""
+    from springwing_jax._flow import tableau
+    from springwing_jax._integrate import integrate
+
+    osc = sw.NondimensionalSeries(3.0, 1.2, 0.1).canonical()
+    y0 = (jnp.asarray(0.8),) + (jnp.asarray(0.0),) * 3
+    static = integrate(osc.rates, 0.3, y0, float(np.pi), 16, tableau())
+    traced = jax.jit(lambda span: integrate(osc.rates, 0.3, y0, span, 16, tableau()))(
+        jnp.asarray(np.pi))
+    np.testing.assert_allclose(np.stack(traced), np.stack(static), rtol=1e-13, atol=1e-15)
