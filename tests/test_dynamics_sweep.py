@@ -119,3 +119,60 @@ def test_resonant_step_response_needs_a_series_model():
 def test_shipped_step_response_sweeps_parse(name, analysis):
     spec = load_sweep(Path(__file__).parents[1] / "sweeps" / f"{name}.toml")
     assert spec.analysis == analysis
+
+
+DIMENSIONAL_RESONANT = """
+model = "series"
+form = "dimensional"
+analysis = "resonant_step_response"
+
+[grid]
+inertia = 1.15e-2
+stiffness = 0.416
+drag = 1.07e-3
+loss = 0.1
+motor_amplitude = [30.0]
+
+[output]
+chunk_size = 1
+"""
+
+
+def test_dimensional_resonant_step_response_sweep_equals_the_api():
+    """The dimensional branch end to end: a series wing in a `form = "dimensional"` sweep is
+    driven at its resonant frequency (`resonance` at its motor amplitude; the grid has no
+    `frequency`), then its motor amplitude is stepped up 20%. The written resonance
+    (`frequency`, `weis_fogh`, `reduced_stiffness`) is `sw.resonance`'s and the response
+    `sw.step_response`'s at that frequency with the sweeps' fixed steps, both called directly on
+    the same wing, to 1e-10 (rise periods exactly)."""
+    ds = run_sweep(parse_sweep(tomllib.loads(DIMENSIONAL_RESONANT)))
+    assert bool(ds.converged.all())
+    assert float(ds.motor_amplitude[0]) == 30.0
+    assert ds.frequency.attrs["units"] == "Hz"
+    assert ds.amplitude_after.attrs["units"] == "rad"
+    point = ds.isel(motor_amplitude=0)
+
+    def wing(frequency):
+        return sw.SeriesSpringWing(jnp.asarray(1.15e-2), jnp.asarray(0.416),
+                                   jnp.asarray(1.07e-3), jnp.asarray(0.1),
+                                   jnp.deg2rad(jnp.asarray(30.0)), jnp.asarray(frequency))
+
+    res = sw.resonance_jit(wing(1.0))  # its own frequency is ignored
+    assert bool(res.converged)
+    f_r = res.resonant_frequency
+    for name, expected in (("frequency", f_r), ("weis_fogh", res.weis_fogh),
+                           ("reduced_stiffness", res.reduced_stiffness)):
+        np.testing.assert_allclose(float(point[name]), float(expected), rtol=1e-10)
+    r = sw.step_response_jit(wing(f_r), amplitude_ratio=jnp.asarray(1.2),
+                             transient_config=SWEEP_TRANSIENT)
+    assert bool(r.converged)
+    # The step really moves the wing (else the comparisons below would be vacuous).
+    assert float(r.amplitude_after) > 1.05 * float(r.amplitude_before)
+    for name in ("rise_periods_63", "rise_periods_90"):
+        assert float(point[name]) == float(getattr(r, name))
+    for name in ("amplitude_before", "amplitude_after", "drive_before", "drive_after",
+                 "transient_energy"):
+        np.testing.assert_allclose(float(point[name]), float(getattr(r, name)), rtol=1e-10,
+                                   err_msg=name)
+    np.testing.assert_allclose(float(point.overshoot), float(r.overshoot), rtol=1e-9,
+                               atol=1e-12)
