@@ -45,8 +45,13 @@ class TransientConfig(eqx.Module):
     unused). From `t0 = 0` the steps land exactly on every period boundary. Under `jax.vmap`
     every point then takes the same number of steps, where the adaptive solve advances the
     whole batch at the pace of its slowest point. The drag `c |w| w` is only C^1 at a velocity
-    reversal, so a fixed step across one is locally of order 4 there, not 8: see
-    `step_response` for the measured accuracy.
+    reversal, so a fixed step across one is locally of order 4 there, not 8. `step_response`
+    takes the same fixed steps (of `solver`'s tableau) on the engine's own `lax.scan`
+    integrator instead (`fixed_step_transient`; with Dopri8 its per-period amplitudes and works
+    equal this path's to 1e-10, `tests/test_dynamics.py`): under `vmap` the loop of
+    `diffeqsolve` costs 90-110x the scan per point per step on a system this small (`python -m
+    benchmarks.step_cost --baseline`). The `step_response` docstring gives the method's
+    measured accuracy against the adaptive solve (`python -m benchmarks.step_cost --accuracy`).
     """
 
     solver: str = eqx.field(static=True, default="dopri8")
