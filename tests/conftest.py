@@ -77,7 +77,6 @@ def pytest_unconfigure(config):
 # Files not named here follow in their usual order. Speed only: every file runs either way.
 LONGEST_FIRST = [
     "test_optimise.py",
-    "test_exported.py",
     "test_cli_analyses.py",
     "test_gradients_reference.py",
     "test_readme.py",

@@ -214,6 +214,57 @@ def cli(argv, capsys):
     return code, out, err
 
 
+def cli_flags(params):
+    """The CLI flags `--name value` of a parameter dict (the motor amplitude in degrees, as the
+    CLI takes it)."""
+    out = []
+    for key, value in params.items():
+        if key == "motor_amplitude":
+            value = np.degrees(value)
+        out += [f"--{key.replace('_', '-')}", repr(float(value))]
+    return out
+
+
+def cli_json(argv, capsys):
+    """`springwing ARGV` in-process, which must succeed: its JSON output."""
+    import json
+
+    code, out, err = cli(argv, capsys)
+    assert code == 0, err
+    return json.loads(out)
+
+
+def assert_served_by_its_export(argv, capsys, monkeypatch, prefix):
+    """Run the interactive command `argv` twice with the session's cache: the first run stores
+    (or finds) its exported, pre-traced function `prefix-*.jaxexport`, the second is served by
+    it (`jax.export.export` never called) with the same JSON. **Returns** that JSON.
+
+    The source hash is pinned for the two runs: a package file edited meanwhile (a shared
+    development checkout) must not look like a changed engine. Invalidation by a source change
+    is tested in test_cli_analyses.py."""
+    from springwing_jax import _exported
+
+    source_hash = _exported._source_hash()
+    monkeypatch.setattr(_exported, "_source_hash", lambda: source_hash)
+    first = cli_json(argv, capsys)
+    cache = Path(os.environ["SPRINGWING_CACHE_DIR"])
+    assert any(p.name.startswith(f"{prefix}-") and source_hash in p.name
+               for p in cache.glob("*.jaxexport")), sorted(p.name for p in cache.iterdir())
+    calls = []
+    original = _exported.jax.export.export
+
+    def counting(*a, **k):
+        calls.append(a)
+        return original(*a, **k)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_exported.jax.export, "export", counting)
+        second = cli_json(argv, capsys)
+    assert calls == [], "the stored export was traced again"
+    assert second == first
+    return first
+
+
 def assert_one_line_error(code, out, err, *fragments):
     assert code == 2, (code, err)
     assert out == ""

@@ -7,11 +7,12 @@ peak, and optimal springs roots of the derivative of the scipy efficiency or gai
 stiffness; the location is good to about 1e-8 relative, the values to the reference's 1e-12.
 Models and definitions: Lynch et al., J. R. Soc. Interface 2021, `docs/model.md` §4.4 and §6.
 
-Also here: Q = NaN when the gain never falls to half its peak below resonance, `--workers` on
-the CLI, the progress line under a pseudo-terminal, and the exported function's source-hash key.
+Also here: `springwing resonance` equals the public API and a second run is served by its
+exported function; Q = NaN when the gain never falls to half its peak below resonance,
+`--workers` on the CLI, the progress line under a pseudo-terminal, and the exported function's
+source-hash key. (`springwing optimise` on a dimensional system: `test_optimise.py`.)
 """
 
-import json
 import math
 import os
 import pty
@@ -20,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import cli
+from helpers import assert_served_by_its_export, cli, cli_flags, cli_json
 from reference import load
 
 import springwing_jax as sw
@@ -39,36 +40,34 @@ def _analysis(name, **match):
     raise LookupError((name, match))
 
 
-def _flags(params):
-    out = []
-    for key, value in params.items():
-        if key == "motor_amplitude":
-            value = math.degrees(value)  # the CLI takes degrees
-        out += [f"--{key.replace('_', '-')}", repr(float(value))]
-    return out
-
-
-def _json(argv, capsys):
-    code, out, err = cli(argv, capsys)
-    assert code == 0, err
-    return json.loads(out)
-
-
 def test_point_cli_degrees(capsys):
     """`springwing point` with the motor amplitude in DEGREES: the README's wing, vs scipy."""
     ref = next(p for p in load()["points"] if p["form"] == "dimensional"
                and p["kind"] == "series" and p["params"]["stiffness"] == 0.416)
-    out = _json(["point", "--model", "series", *_flags(ref["params"]), "--json"], capsys)
+    out = cli_json(["point", "--model", "series", *cli_flags(ref["params"]), "--json"], capsys)
     assert out["gain"] == pytest.approx(ref["reference"]["gain"], rel=GAIN_RTOL)
     assert out["efficiency"] == pytest.approx(ref["reference"]["efficiency"],
                                               rel=EFFICIENCY_RTOL)
 
 
-def test_resonance_cli_against_scipy(capsys):
+def _series_system(params, **changes):
+    """A `SeriesSpringWing` of float64 array fields: the `_jit` functions trace the values
+    instead of baking them in, so every such system shares one compiled search."""
+    return sw.SeriesSpringWing(**{k: jnp.asarray(v, dtype=jnp.float64)
+                                  for k, v in {**params, **changes}.items()})
+
+
+def test_resonance_cli_against_scipy(capsys, monkeypatch):
+    """`springwing resonance` against scipy, equal to `resonance` (the public API) to 1e-12,
+    and a second run served by its stored export."""
     a = _analysis("resonance", params=_analysis("resonance")["params"])
     ref = a["reference"]
-    out = _json(["resonance", *_flags(a["params"]), "--json"], capsys)
+    out = assert_served_by_its_export(["resonance", *cli_flags(a["params"]), "--json"], capsys,
+                                      monkeypatch, "resonance")
     assert out["converged"] is True
+    direct = sw.resonance_jit(_series_system(a["params"], frequency=1.0))
+    for key in ("resonant_frequency", "peak_gain", "quality_factor", "weis_fogh", "efficiency"):
+        assert out[key] == pytest.approx(float(getattr(direct, key)), rel=1e-12, abs=0), key
     assert out["peak_gain"] == pytest.approx(ref["peak_gain"], rel=GAIN_RTOL)
     for key in ("resonant_frequency", "lower_frequency", "upper_frequency", "quality_factor"):
         assert out[key] == pytest.approx(ref[key], rel=LOCATION_RTOL), key
@@ -81,7 +80,7 @@ def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     a = [x for x in load()["analyses"] if x["analysis"] == "resonance"][1]
     ref = a["reference"]
     assert ref["lower_frequency"] is None and ref["peak_gain"] < 2
-    out = _json(["resonance", *_flags(a["params"]), "--json"], capsys)
+    out = cli_json(["resonance", *cli_flags(a["params"]), "--json"], capsys)
     assert out["quality_factor"] is None
     assert out["peak_gain"] == pytest.approx(ref["peak_gain"], rel=GAIN_RTOL)
     assert out["resonant_frequency"] == pytest.approx(ref["resonant_frequency"],
@@ -92,24 +91,12 @@ def test_resonance_without_lower_half_maximum_has_no_q(capsys):
 def test_optimise_cli_nondimensional_against_scipy(capsys):
     a = _analysis("optimal", form="nondimensional", kind="series", objective="efficiency")
     ref = a["reference"]
-    out = _json(["optimise", "--weis-fogh", "3", "--loss", "0.1", "--objective", "efficiency",
+    out = cli_json(["optimise", "--weis-fogh", "3", "--loss", "0.1", "--objective", "efficiency",
                  "--json"], capsys)
     assert out["converged"] is True
     assert out["reduced_stiffness"] == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
     assert out["efficiency"] == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
     assert out["gain"] == pytest.approx(ref["gain"], rel=1e-6)
-
-
-def test_optimise_cli_dimensional_against_scipy(capsys):
-    a = _analysis("optimal", form="dimensional", kind="series", objective="efficiency")
-    ref = a["reference"]
-    p = {k: v for k, v in a["params"].items() if k != "stiffness"}
-    out = _json(["optimise", *_flags(p), "--objective", "efficiency", "--json"], capsys)
-    assert out["converged"] is True
-    assert out["stiffness"] == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
-    assert out["reduced_stiffness"] == pytest.approx(ref["reduced_stiffness"],
-                                                     rel=LOCATION_RTOL)
-    assert out["efficiency"] == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
 
 
 # ----------------------------------------------------------------------------- sweep analyses
@@ -131,12 +118,10 @@ def test_sweep_resonance_against_scipy():
     assert float(first["peak_gain"]) == pytest.approx(ref["peak_gain"], rel=GAIN_RTOL)
     for key in ("resonant_frequency", "quality_factor"):
         assert float(first[key]) == pytest.approx(ref[key], rel=LOCATION_RTOL), key
-    # The second amplitude against the Python API directly.
-    # Float64 array fields: the values are traced, so this is the compiled resonance search of
-    # `test_exported.py` too (shared through the session's compilation cache).
-    api = sw.resonance_jit(sw.SeriesSpringWing(
-        **{k: jnp.asarray(v, dtype=jnp.float64) for k, v in
-           {**a["params"], "motor_amplitude": math.radians(45.0), "frequency": 1.0}.items()}))
+    # The second amplitude against the Python API directly (the compiled search of
+    # `test_resonance_cli_against_scipy`).
+    api = sw.resonance_jit(_series_system(a["params"], motor_amplitude=math.radians(45.0),
+                                          frequency=1.0))
     assert float(ds.isel(motor_amplitude=1)["peak_gain"]) == pytest.approx(
         float(api.peak_gain), rel=1e-12)
 

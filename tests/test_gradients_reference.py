@@ -15,10 +15,14 @@ i.e. `jax.grad` of each output through one shared reverse trace, and `jax.jvp` a
 parameter directions).
 """
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
+from helpers import batched, solve_batch
 from reference import GROUPS, load, model_class
 
 import springwing_jax as sw
@@ -45,7 +49,10 @@ def _models(form, kind):
     return model_class(form, kind)(**fields), index, names
 
 
+@functools.cache
 def _grad_fn(kind):
+    """`jit(vmap(...))` of the gradients of `kind`'s outputs: one function per kind, so a batch
+    of the same model class and size reuses its compilation (`test_grad_against_engine_...`)."""
     outs = _outputs(kind)
 
     def values(model):
@@ -123,3 +130,67 @@ def test_jvp_against_reference_differences(group, tangents):
         row, col = index.index(entry["index"]), names.index(entry["parameter"])
         for obs in _outputs(kind):
             _check(float(tangents[obs][row, col]), entry, obs)
+
+
+# ------------------------------------------------- against central differences of the engine
+
+# The same compiled gradients (`_grad_fn`, batches of 3 like the reference's) at points the
+# reference does not have: an undamped one among them. SeriesSpringWing points (inertia,
+# stiffness, drag, loss, motor amplitude rad, frequency Hz): the paper's middle
+# inertia/stiffness, an undamped one, and a stiff, lossy, high-N one.
+SERIES_POINTS = [
+    dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1, motor_amplitude=0.5,
+         frequency=1.0),
+    dict(inertia=7.0e-3, stiffness=0.163, drag=1.07e-3, loss=0.0, motor_amplitude=0.35,
+         frequency=0.9),
+    dict(inertia=23.0e-3, stiffness=0.632, drag=1.07e-3, loss=0.3, motor_amplitude=0.8,
+         frequency=1.1),
+]
+SERIES_FD_FIELDS = ("stiffness", "inertia", "motor_amplitude", "frequency")
+# NondimensionalSeries points: the drive is the solved unknown, so the gradient goes through
+# the three-unknown root solve (the orbit at unit amplitude changes with the solved drive).
+NONDIM_POINTS = [dict(weis_fogh=3.6, reduced_stiffness=1.2, loss=0.1),
+                 dict(weis_fogh=1.0, reduced_stiffness=0.6, loss=0.0),
+                 dict(weis_fogh=10.0, reduced_stiffness=2.5, loss=0.4)]
+FD_STEP = 1e-5  # relative
+# Central differences at this step carry ~h^2 truncation and ~1e-14 / h solver noise; measured
+# agreement of jax.grad with them is at most 3.1e-9 relative (all points, fields and both
+# observables). The tolerance keeps a wide margin over that without hiding an O(h) error.
+FD_RTOL = 1e-6
+
+
+def _engine_differences(points, fields, cls):
+    """Central differences of efficiency and gain for each point and field, from one batched
+    forward solve (`helpers.solve_batch`, compiled by the other test files anyway)."""
+    rows = []
+    for p in points:
+        for name in fields:
+            for sign in (+1, -1):
+                rows.append({**p, name: p[name] * (1 + sign * FD_STEP)})
+    r = solve_batch(batched(cls, **{k: [q[k] for q in rows] for k in rows[0]}))
+    assert np.all(r.converged)
+    out = {}
+    for obs in ("efficiency", "gain"):
+        v = np.asarray(getattr(r, obs)).reshape(len(points), len(fields), 2)
+        h = np.array([[2 * p[name] * FD_STEP for name in fields] for p in points])
+        out[obs] = (v[..., 0] - v[..., 1]) / h
+    return out
+
+
+def _batch(cls, points):
+    return cls(**{k: jnp.asarray([p[k] for p in points], dtype=jnp.float64) for k in points[0]})
+
+
+@pytest.mark.parametrize("cls, points, fields, outputs", [
+    (sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS, ("efficiency", "gain")),
+    (sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",), ("efficiency",)),
+], ids=["dimensional-series", "nondimensional-series"])
+def test_grad_against_engine_differences(cls, points, fields, outputs):
+    """`jax.grad` of efficiency (and gain) through the periodic orbit (implicit function
+    theorem) against central differences of the engine's own forward solve."""
+    grads = jax.device_get(_grad_fn("series")(_batch(cls, points)))
+    fd = _engine_differences(points, fields, cls)
+    for obs in outputs:
+        for j, name in enumerate(fields):
+            np.testing.assert_allclose(np.asarray(getattr(grads[obs], name)), fd[obs][:, j],
+                                       rtol=FD_RTOL, err_msg=f"d {obs} / d {name}")

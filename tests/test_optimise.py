@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_served_by_its_export, cli_flags
 from reference import load
 
 import springwing_jax as sw
@@ -46,12 +47,13 @@ def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
     assert abs(ref["stiffness"] - float(opt.bennett_reduced_stiffness)) > 0.05
 
 
-def test_dimensional_optimal_stiffness_against_scipy_maximiser():
+def test_dimensional_optimal_stiffness_against_scipy_maximiser(capsys, monkeypatch):
+    """`optimal_stiffness` of a dimensional system against the scipy maximiser; `springwing
+    optimise` on the same system equals it to 1e-12, and its second run is served by the
+    stored export."""
     a = _reference("dimensional", "series", "efficiency")
     ref, p = a["reference"], a["params"]
-    # Array fields and the bounds of `test_exported.py`'s `optimise --k-min 0.3 --k-max 4.0`:
-    # one compiled search serves both tests (values traced, not baked in; the optimum, K_hat
-    # about 1.12, lies well inside).
+    # Array fields: the values are traced, not baked in, so any such system reuses this search.
     system = sw.SeriesSpringWing(**{k: jnp.asarray(v, dtype=jnp.float64)
                                     for k, v in {**p, "stiffness": 1.0}.items()})
     opt = optimal_stiffness_jit(system, "efficiency", bounds=(0.3, 4.0))
@@ -60,6 +62,14 @@ def test_dimensional_optimal_stiffness_against_scipy_maximiser():
     assert float(opt.reduced_stiffness) == pytest.approx(ref["reduced_stiffness"],
                                                          rel=LOCATION_RTOL)
     assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
+
+    flags = cli_flags({k: v for k, v in p.items() if k != "stiffness"})
+    out = assert_served_by_its_export(
+        ["optimise", *flags, "--objective", "efficiency", "--k-min", 0.3, "--k-max", 4.0,
+         "--json"], capsys, monkeypatch, "optimum-dimensional-efficiency")
+    assert out["converged"] is True
+    for key in ("stiffness", "reduced_stiffness", "gain", "efficiency", "weis_fogh"):
+        assert out[key] == pytest.approx(float(getattr(opt, key)), rel=1e-12, abs=0), key
 
 
 @jax.jit

@@ -1,9 +1,8 @@
-"""JAX transformations of the point solve: grad, vmap, jit; failure flagging; validation.
+"""JAX transformations of the point solve: vmap, jit; failure flagging; validation.
 
-Compilation is the expensive part of these tests (the reverse-mode gradient of a point takes
-about a minute to compile on 2 cores), so each transformed function is compiled once and then
-evaluated at several points; the finite differences reuse the batched forward solve that the
-other test files compile anyway (`helpers.solve_batch`).
+(`jax.grad` and `jax.jvp` of the point solve are tested in `test_gradients_reference.py`,
+against differences of the scipy reference and of the engine, with one compiled gradient per
+model kind.)
 """
 
 import jax
@@ -14,21 +13,7 @@ from helpers import batched, random_dimensional, solve_batch, tree_allclose
 
 import springwing_jax as sw
 
-# ------------------------------------------------------------------------------------- grad
-
-# SeriesSpringWing points (inertia, stiffness, drag, loss, motor_amplitude rad, frequency Hz):
-# the paper's middle inertia/stiffness, an undamped one, and a stiff, lossy, high-N one.
-GRAD_POINTS = [
-    (11.5e-3, 0.416, 1.07e-3, 0.1, 0.5, 1.0),
-    (7.0e-3, 0.163, 1.07e-3, 0.0, 0.35, 0.9),
-    (23.0e-3, 0.632, 1.07e-3, 0.3, 0.8, 1.1),
-]
-GRAD_FIELDS = ("stiffness", "inertia", "motor_amplitude", "frequency")
-FD_STEP = 1e-5  # relative
-# Central differences at this step carry ~h^2 truncation and ~1e-14 / h solver noise; measured
-# agreement of jax.grad with them is at most 3.1e-9 relative (all points, fields and both
-# observables below). The tolerance keeps a wide margin over that without hiding an O(h) error.
-GRAD_RTOL = 1e-6
+# ------------------------------------------------------------------------------- vmap and jit
 
 SERIES_FIELDS = ("inertia", "stiffness", "drag", "loss", "motor_amplitude", "frequency")
 
@@ -37,77 +22,6 @@ def _series(values):
     return sw.SeriesSpringWing(**{k: jnp.asarray(v, dtype=float)
                                   for k, v in zip(SERIES_FIELDS, values)})
 
-
-@jax.jit
-def _series_grads(model):
-    efficiency = jax.grad(lambda m: sw.solve_point(m).efficiency)(model)
-    gain = jax.grad(lambda m: sw.solve_point(m).gain)(model)
-    return efficiency, gain
-
-
-def _central_differences(points, fields, solve, build):
-    """FD derivatives of efficiency and gain for each point and field, in one batched solve."""
-    rows = []
-    for p in points:
-        for name in fields:
-            for sign in (+1, -1):
-                q = dict(p)
-                q[name] = p[name] * (1 + sign * FD_STEP)
-                rows.append(q)
-    r = solve(build({k: [q[k] for q in rows] for k in rows[0]}))
-    assert np.all(r.converged)
-    out = {}
-    for obs in ("efficiency", "gain"):
-        v = getattr(r, obs).reshape(len(points), len(fields), 2)
-        h = np.array([[2 * p[name] * FD_STEP for name in fields] for p in points])
-        out[obs] = (v[..., 0] - v[..., 1]) / h
-    return out
-
-
-def test_grad_series_against_finite_differences():
-    """`jax.grad` of efficiency and gain w.r.t. stiffness, inertia, motor amplitude and
-    frequency (implicit function theorem through the periodic orbit) vs central differences."""
-    points = [dict(zip(SERIES_FIELDS, p)) for p in GRAD_POINTS]
-    fd = _central_differences(points, GRAD_FIELDS, solve_batch,
-                              lambda f: batched(sw.SeriesSpringWing, **f))
-    for i, p in enumerate(GRAD_POINTS):
-        g_eff, g_gain = _series_grads(_series(p))
-        for j, name in enumerate(GRAD_FIELDS):
-            np.testing.assert_allclose(getattr(g_eff, name), fd["efficiency"][i, j],
-                                       rtol=GRAD_RTOL, err_msg=f"d eta / d {name}, point {i}")
-            np.testing.assert_allclose(getattr(g_gain, name), fd["gain"][i, j],
-                                       rtol=GRAD_RTOL, err_msg=f"d G_K / d {name}, point {i}")
-
-
-# NondimensionalSeries points (N, K_hat, gamma): the drive is the solved unknown here, so the
-# gradient goes through the three-unknown root solve.
-NONDIM_GRAD_POINTS = [(3.6, 1.2, 0.1), (1.0, 0.6, 0.0), (10.0, 2.5, 0.4)]
-
-
-@jax.jit
-def _nondim_efficiency_grad(weis_fogh, reduced_stiffness, loss):
-    def efficiency(k):
-        return sw.solve_point(sw.NondimensionalSeries(weis_fogh, k, loss)).efficiency
-
-    return jax.grad(efficiency)(reduced_stiffness)
-
-
-def test_grad_nondimensional_series_reduced_stiffness():
-    """d eta / d K_hat at fixed (N, gamma) vs central differences.
-
-    Only the efficiency: its gradient already depends on d A / d K_hat (the orbit at unit
-    amplitude changes with the solved drive A), so it checks the implicit function theorem of the
-    three-unknown solve; a second gradient (of the gain 1/A) would add ~20 s of compilation.
-    """
-    points = [dict(weis_fogh=n, reduced_stiffness=k, loss=g) for n, k, g in NONDIM_GRAD_POINTS]
-    fd = _central_differences(points, ("reduced_stiffness",), solve_batch,
-                              lambda f: batched(sw.NondimensionalSeries, **f))
-    for i, (n, k, g) in enumerate(NONDIM_GRAD_POINTS):
-        grad = _nondim_efficiency_grad(*(jnp.asarray(x, dtype=float) for x in (n, k, g)))
-        np.testing.assert_allclose(grad, fd["efficiency"][i, 0], rtol=GRAD_RTOL)
-
-
-# ------------------------------------------------------------------------------- vmap and jit
 
 _TRACES = []
 
