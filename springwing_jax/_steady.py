@@ -165,78 +165,68 @@ class _BroydenState(eqx.Module):
 
     x: jnp.ndarray
     residual: jnp.ndarray
-    jacobian: jnp.ndarray
-    inverse: jnp.ndarray
-    trip: jnp.ndarray
     iteration: jnp.ndarray
+    inverse: jnp.ndarray
     done: jnp.ndarray
 
 
 _DIFFERENCE_STEP = float(np.sqrt(np.finfo(np.float64).eps))
 
 
-def _broyden(fn, x0, config):
-    """Quasi-Newton root of `fn`: a forward-difference Jacobian at the start, then Broyden's
-    rank-one updates of its inverse.
+def _start_jacobian(fn, x0):
+    """Broyden's start Jacobian by forward differences, and the residual there: `(J, fn(x0))`.
 
-    Every trip of the loop evaluates `fn` once, so the integration is traced and compiled once
-    per solve: the first `n + 1` trips (`n` unknowns) evaluate `fn(x0)` and the difference
-    columns `(fn(x0 + h_k e_k) - fn(x0)) / h_k`, `h_k = sqrt(eps) max(|x0_k|, 1)`, and invert
-    that Jacobian; every later trip is one Broyden iteration. (Forward mode through the scan
-    for the start Jacobian costs about ten residuals, because XLA computes each carried tangent
-    in its own fusion; differences cost `n`, with the same iteration counts and roots:
-    `benchmarks/README.md`, W2R.) A Broyden iteration costs one residual evaluation, where
-    Newton's costs a residual and a Jacobian (8x as much for three unknowns). From the
-    harmonic-balance start it takes about 6 iterations where Newton takes 4, and the solve is
-    about 2.5x faster (`benchmarks/README.md`, "What changed in the engine"). Stops when the
-    step is below `atol + rtol |x|` (componentwise), or after `max_iterations` iterations.
-
-    **Returns:** the root and `(residual, iterations, step_converged)`, `residual` the
-    max-norm residual at the returned root and `iterations` the Broyden iterations (the start
-    Jacobian's trips not counted). (Derivatives need the Jacobian at the root, which
-    `_shoot_jvp` computes; Broyden's approximation is not it.)
+    `fn` at `x0` and at the `n` perturbed points `x0 + h_k e_k`, `h_k = sqrt(eps) max(|x0_k|,
+    1)`, as ONE `vmap`ped evaluation: the integration is traced and compiled once for all of
+    them (and once more in Broyden's loop), not `n + 1` times. Forward mode through the scan
+    (the exact Jacobian) cost about ten residuals, because XLA computes each carried tangent in
+    its own fusion, every one repeating the primal stage chain; the solve is 1.3x faster with
+    differences, with the same iteration counts and roots equal to 1e-14 (`benchmarks/README.md`,
+    W2R). Only the start of the iteration depends on it: derivatives use the exact Jacobian at
+    the root (`_shoot_jvp`).
     """
     n = x0.shape[0]
-    unit = jnp.eye(n, dtype=x0.dtype)
     steps = _DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0), 1.0)
-    # The exact difference of each perturbed unknown (the denominator of its column).
-    shifts = (x0 + steps) - x0
-    init = _BroydenState(x=x0, residual=jnp.zeros_like(x0), jacobian=unit,
-                         inverse=jnp.zeros((n, n), x0.dtype), trip=jnp.array(0),
-                         iteration=jnp.array(0), done=jnp.array(False))
+    points = jnp.concatenate([x0[None], x0[None] + jnp.diag(steps)])
+    r = jax.vmap(fn)(points)
+    shifts = jnp.diagonal(points[1:]) - x0
+    return ((r[1:] - r[0][None]) / shifts[:, None]).T, r[0]
+
+
+def _broyden(fn, x0, config):
+    """Quasi-Newton root of `fn`: a forward-difference Jacobian at the start
+    (`_start_jacobian`), then Broyden's rank-one updates of its inverse.
+
+    Every iteration after the first costs one residual evaluation, where Newton's costs a
+    residual and a Jacobian (8x as much for three unknowns). From the harmonic-balance start
+    it takes about 6 iterations where Newton takes 4, and the solve is about 2.5x faster
+    (`benchmarks/README.md`, "What changed in the engine"). Stops when the step is below
+    `atol + rtol |x|` (componentwise), or after `max_iterations` iterations.
+
+    **Returns:** the root and `(residual, iterations, step_converged)`, `residual` the
+    max-norm residual at the returned root. (Derivatives need the Jacobian at the root, which
+    `_shoot_jvp` computes; Broyden's approximation is not it.)
+    """
+
+    jac0, r0 = _start_jacobian(fn, x0)
+    init = _BroydenState(x=x0, residual=r0, iteration=jnp.array(0),
+                         inverse=jnp.linalg.inv(jac0), done=jnp.array(False))
 
     def cond(c):
         return (c.iteration < config.max_iterations) & ~c.done
 
     def body(c):
-        starting = c.trip <= n  # trip 0: fn(x0); trips 1..n: the difference columns
-        column = jnp.maximum(c.trip - 1, 0)
-        e = jnp.where(c.trip > 0, unit[column], 0.0)
         dx = -c.inverse @ c.residual
-        z = jnp.where(starting, x0 + e * shifts, c.x + dx)
-        r1 = fn(z)
-        # Start phase: store fn(x0), then the difference columns (the identity stands for the
-        # columns not yet computed, so that every inverse is finite).
-        residual = jnp.where(c.trip == 0, r1, c.residual)
-        new_column = (r1 - c.residual) / jnp.where(c.trip > 0, e @ shifts, 1.0)
-        jacobian = jnp.where((c.trip > 0) & (unit[column] == 1)[None, :], new_column[:, None],
-                             c.jacobian)
-        start_inverse = jnp.linalg.inv(jacobian)
-        # Broyden phase: "good" Broyden update of the inverse (Sherman-Morrison form).
+        x1 = c.x + dx
+        r1 = fn(x1)
+        # "Good" Broyden update of the inverse (Sherman-Morrison form).
         u = c.inverse @ (r1 - c.residual)
         denom = dx @ u
-        broyden_inverse = c.inverse + jnp.outer(dx - u, dx @ c.inverse) / jnp.where(
+        inverse = c.inverse + jnp.outer(dx - u, dx @ c.inverse) / jnp.where(
             denom == 0, 1.0, denom)
-        step_done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(c.x))
-        return _BroydenState(
-            x=jnp.where(starting, c.x, z),
-            residual=jnp.where(starting, residual, r1),
-            jacobian=jacobian,
-            inverse=jnp.where(starting, start_inverse, broyden_inverse),
-            trip=c.trip + 1,
-            iteration=c.iteration + jnp.where(starting, 0, 1),
-            done=~starting & step_done,
-        )
+        done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(c.x))
+        return _BroydenState(x=x1, residual=r1, iteration=c.iteration + 1, inverse=inverse,
+                             done=done)
 
     c = jax.lax.while_loop(cond, body, init)
     return c.x, (jnp.max(jnp.abs(c.residual)), c.iteration, c.done)
