@@ -51,9 +51,10 @@ def _models(form, kind):
 
 @functools.cache
 def _grad_fn(kind):
-    """`jit(vmap(...))` of the gradients of `kind`'s outputs: one function per kind, so a batch
-    of the same model class and size reuses its compilation (`test_grad_against_engine_...`)."""
-    outs = _outputs(kind)
+    """`jit(vmap(...))` of the gradients of `kind`'s outputs and of the Floquet modulus: one
+    function per kind, so a batch of the same model class and size reuses its compilation
+    (`test_grad_against_engine_differences`)."""
+    outs = _outputs(kind) + ("floquet_modulus",)
 
     def values(model):
         r = sw.solve_point(model)
@@ -170,7 +171,7 @@ def _engine_differences(points, fields, cls):
     r = solve_batch(batched(cls, **{k: [q[k] for q in rows] for k in rows[0]}))
     assert np.all(r.converged)
     out = {}
-    for obs in ("efficiency", "gain"):
+    for obs in ("efficiency", "gain", "floquet_modulus"):
         v = np.asarray(getattr(r, obs)).reshape(len(points), len(fields), 2)
         h = np.array([[2 * p[name] * FD_STEP for name in fields] for p in points])
         out[obs] = (v[..., 0] - v[..., 1]) / h
@@ -182,11 +183,14 @@ def _batch(cls, points):
 
 
 @pytest.mark.parametrize("cls, points, fields, outputs", [
-    (sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS, ("efficiency", "gain")),
-    (sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",), ("efficiency",)),
+    (sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS,
+     ("efficiency", "gain", "floquet_modulus")),
+    (sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",),
+     ("efficiency", "floquet_modulus")),
 ], ids=["dimensional-series", "nondimensional-series"])
 def test_grad_against_engine_differences(cls, points, fields, outputs):
-    """`jax.grad` of efficiency (and gain) through the periodic orbit (implicit function
+    """`jax.grad` of efficiency, gain and the Floquet modulus (the orbit's stability is
+    differentiable like the other observables) through the periodic orbit (implicit function
     theorem) against central differences of the engine's own forward solve."""
     grads = jax.device_get(_grad_fn("series")(_batch(cls, points)))
     fd = _engine_differences(points, fields, cls)
