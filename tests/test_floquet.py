@@ -89,3 +89,19 @@ def test_monodromy_determinant_is_liouvilles(i):
     model = sw.NondimensionalSeries(*(jnp.asarray(c, float) for c in POINTS[i]))
     m1, m2 = (complex(x) for x in dy.floquet_multipliers(model))
     np.testing.assert_allclose(abs(m1 * m2), np.exp(-integral), rtol=1e-6)
+
+
+def test_an_orbit_that_is_not_attracting_is_flagged(monkeypatch):
+    """A multiplier of modulus >= 1 (forced here: the damped models always give attracting
+    orbits) makes the point `Status.unstable`, not converged, with NaN observables: an orbit
+    that does not attract is never reported as a steady state. A NaN modulus counts as one."""
+    from springwing_jax import _point
+
+    model = sw.NondimensionalSeries(jnp.asarray(3.0), jnp.asarray(1.2), jnp.asarray(0.1))
+    for forced in (1.0, jnp.nan):
+        monkeypatch.setattr(_point, "floquet_modulus", lambda jac, f=forced: jnp.full(
+            jac.shape[:-2], f, dtype=jac.dtype))
+        r = jax.jit(lambda m: sw.solve_point(m))(model)
+        assert bool(r.status == sw.Status.unstable), forced
+        assert not bool(r.converged)
+        assert np.isnan(float(r.efficiency)) and np.isnan(float(r.gain))
