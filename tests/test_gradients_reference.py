@@ -51,10 +51,11 @@ def _models(form, kind):
 
 @functools.cache
 def _grad_fn(kind):
-    """`jit(vmap(...))` of the gradients of `kind`'s outputs and of the Floquet modulus: one
-    function per kind, so a batch of the same model class and size reuses its compilation
-    (`test_grad_against_engine_differences`)."""
-    outs = _outputs(kind) + ("floquet_modulus",)
+    """`jit(vmap(...))` of the gradients of `kind`'s outputs (and, for the series kind, of the
+    Floquet modulus): one function per kind, so a batch of the same model class and size
+    reuses its compilation (`test_grad_against_engine_differences`). Each output is a reverse
+    pass of its own, so the parallel kinds, not checked against the engine, leave it out."""
+    outs = _outputs(kind) + (("floquet_modulus",) if kind == "series" else ())
 
     def values(model):
         r = sw.solve_point(model)
