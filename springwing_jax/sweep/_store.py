@@ -47,7 +47,10 @@ from .._steady import SolverConfig
 from ._chunks import chunk_starts, output_variables
 
 SUFFIXES = (".zarr", ".nc")
-FINAL_BLOCK = 2**15  # elements per block of the final arrays (256 KiB of float64)
+FINAL_BLOCK = 2**18  # elements per block of the final arrays (2 MiB of float64)
+# Every block costs the writer thread a Zarr write, a read-back and its fsyncs, in the same
+# process and on the same 2 cores as the solve: with 256 KiB blocks the final store took about
+# 28% of a 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.sweep_writes`).
 
 
 class StoreError(ValueError):
