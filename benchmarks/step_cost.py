@@ -101,20 +101,20 @@ def accuracy():
 
 def _paper_wing():
     """The paper's wing stepped from 30 to 40 deg of motor amplitude against a scipy DOP853
-    transient (rtol 1e-12) written out here: the old orbit reached by 80 periods from rest, each
-    period's first harmonic a Simpson quadrature of 4001 dense samples."""
+    transient (rtol 1e-12) of the scipy baselines' equation (`_baselines._scipy_rhs`, no package
+    code): the old orbit reached by 80 periods from rest, each period's first harmonic a
+    Simpson quadrature of 4001 dense samples."""
     from scipy.integrate import simpson, solve_ivp
+
+    from ._baselines import _scipy_rhs
 
     inertia, k, drag, loss, f = 11.5e-3, 0.416, 1.07e-3, 0.1, 1.0
     a0, a1, periods = np.deg2rad(30.0), np.deg2rad(40.0), 40
     w = 2 * np.pi * f
 
     def scipy_run(amplitude, y0, t_end):
-        def rhs(t, y):
-            ph, phd = amplitude * np.sin(w * t), amplitude * w * np.cos(w * t)
-            torque = k * (ph - y[0]) + loss * k / w * (phd - y[1])
-            return [y[1], (torque - drag * abs(y[1]) * y[1]) / inertia]
-
+        _, rhs, _ = _scipy_rhs(dict(inertia=inertia, stiffness=k, drag=drag, loss=loss,
+                                    motor_amplitude=amplitude, frequency=f))
         return solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", rtol=1e-12, atol=1e-13,
                          dense_output=True)
 
