@@ -179,10 +179,6 @@ def _engine_differences(points, fields, cls):
     return out
 
 
-def _batch(cls, points):
-    return cls(**{k: jnp.asarray([p[k] for p in points], dtype=jnp.float64) for k in points[0]})
-
-
 @pytest.mark.parametrize("cls, points, fields, outputs", [
     (sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS,
      ("efficiency", "gain", "floquet_modulus")),
@@ -193,7 +189,8 @@ def test_grad_against_engine_differences(cls, points, fields, outputs):
     """`jax.grad` of efficiency, gain and the Floquet modulus (the orbit's stability is
     differentiable like the other observables) through the periodic orbit (implicit function
     theorem) against central differences of the engine's own forward solve."""
-    grads = jax.device_get(_grad_fn("series")(_batch(cls, points)))
+    grads = jax.device_get(_grad_fn("series")(
+        batched(cls, **{k: [p[k] for p in points] for k in points[0]})))
     fd = _engine_differences(points, fields, cls)
     for obs in outputs:
         for j, name in enumerate(fields):
