@@ -98,7 +98,34 @@ LONGEST_FIRST = [
 ]
 
 
+def pytest_addoption(parser):
+    parser.addoption("--slow", action="store_true",
+                     help="also run the tests marked slow (the whole suite, as .ci/run does)")
+
+
+def run_slow(config):
+    """Whether the slow tier runs: with `--slow`, under CI (`CI=true`, as `.ci/run` runs), or
+    when a `-m` expression chooses the tests itself (`-m slow` runs the slow tier alone)."""
+    ci = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+    return config.getoption("--slow") or ci or bool(config.option.markexpr)
+
+
 def pytest_collection_modifyitems(config, items):
+    # Two tiers. The default run (the README's test command on a developer's machine) leaves
+    # out the tests marked `slow`: each compiles a large program of its own (second
+    # derivatives, whole analyses inside a sweep chunk, one reverse-mode program per model
+    # kind, the figures' data, the convergence study at three step counts) or starts a dask
+    # cluster or a subprocess on a copy of the package. The default tier still checks every
+    # analysis (point, resonance, optimal spring, step response, flow, sweeps, experiments)
+    # against the scipy reference and reverse-mode gradients for one model kind; the slow tier
+    # adds the other kinds' gradients, second derivatives and the minimum-gradient analysis,
+    # the resonant step sweeps, the figures, the convergence study, dask and the README
+    # example. Under CI the same command runs both.
+    if not run_slow(config):
+        slow = [item for item in items if item.get_closest_marker("slow")]
+        if slow:
+            config.hook.pytest_deselected(items=slow)
+            items[:] = [item for item in items if not item.get_closest_marker("slow")]
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
 

@@ -108,6 +108,7 @@ def _sweep(data, **kw):
     return run_sweep(parse_sweep(data), progress=False, **kw)
 
 
+@pytest.mark.slow  # the resonance search inside a sweep chunk: a program of its own
 def test_sweep_resonance_against_scipy():
     a = _analysis("resonance", params=_analysis("resonance")["params"])
     p = dict(a["params"])
@@ -126,6 +127,7 @@ def test_sweep_resonance_against_scipy():
         float(api.peak_gain), rel=1e-12)
 
 
+@pytest.mark.slow  # the optimal-spring search inside a sweep chunk, per objective
 @pytest.mark.parametrize("objective", ["gain", "efficiency"])
 def test_sweep_optimal_against_scipy(objective):
     a = _analysis("optimal", form="nondimensional", kind="series", objective=objective)
@@ -139,6 +141,7 @@ def test_sweep_optimal_against_scipy(objective):
     assert float(point[objective]) == pytest.approx(ref[objective], rel=tol)
 
 
+@pytest.mark.slow  # the parallel kind's optimal-spring search: a program of its own
 def test_python_optimal_parallel_against_scipy():
     a = _analysis("optimal", form="nondimensional", kind="parallel", objective="efficiency")
     ref = a["reference"]

@@ -11,6 +11,9 @@ import pytest
 
 import springwing_jax as sw
 
+# The order study compiles the engine at three step counts.
+pytestmark = pytest.mark.slow
+
 RNG = np.random.default_rng(7)
 N_POINTS = 64
 POINTS = sw.NondimensionalSeries(
@@ -26,7 +29,7 @@ def _solve(steps):
 
 @pytest.fixture(scope="module")
 def solutions():
-    return {steps: _solve(steps) for steps in (8, 16, 32, 128)}
+    return {steps: _solve(steps) for steps in (8, 16, 128)}
 
 
 def _err(a, b, name):

@@ -318,7 +318,8 @@ def _transients_of(model, same_method):
                             run.work_motor_net[-1] - run.work_motor_net[0])
 
 
-@pytest.mark.parametrize("kind", STEP_KINDS)
+@pytest.mark.parametrize("kind", [STEP_KINDS[0]] + [pytest.param(k, marks=pytest.mark.slow)
+                                                   for k in STEP_KINDS[1:]])
 def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
     """`step_response`'s fixed-step path (the engine's Dopri8 scan, `SWEEP_TRANSIENT`'s 64
     steps per period) against its adaptive rtol-1e-10 diffrax transient (`TransientConfig()`),

@@ -60,6 +60,7 @@ def test_step_response_sweep_equals_the_api():
         ds.rise_periods_90.sel(weis_fogh=1.5))
 
 
+@pytest.mark.slow  # compiles the resonance search and the transient in one chunk
 def test_resonant_step_response_sweep():
     """Each point is put at the gain-maximising K_hat of its (N, gamma), then stepped: the
     written K_hat is `optimal_stiffness(..., "gain")`'s and the response `step_response`'s at
@@ -138,6 +139,7 @@ chunk_size = 1
 """
 
 
+@pytest.mark.slow  # the sweep's chunk and the API's resonance and step response
 def test_dimensional_resonant_step_response_sweep_equals_the_api():
     """The dimensional branch end to end: a series wing in a `form = "dimensional"` sweep is
     driven at its resonant frequency (`resonance` at its motor amplitude; the grid has no

@@ -153,6 +153,7 @@ def test_plot_works_unchanged(analysed, tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow  # a resonance search and an optimal-spring search per trial's wing
 def test_compare_recovers_resonance(analysed, tmp_path, capsys):
     """A frequency sweep of trials: the measured resonant frequency (smoothing spline) is within
     0.02 Hz of the engine's exact one; the paper's polynomial estimate is reported beside it.

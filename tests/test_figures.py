@@ -60,6 +60,7 @@ def test_every_figure_has_a_table_of_plotted_arrays():
     assert set(PLOTTED) == set(FIGURES)
 
 
+@pytest.mark.slow  # the quick figure run (all figures' data)
 @pytest.mark.parametrize("name", list(FIGURES))
 def test_figure_images_and_data(quick, name):
     out, written = quick
@@ -81,6 +82,7 @@ def test_figure_images_and_data(quick, name):
         assert ds.attrs["quick"] == 1
 
 
+@pytest.mark.slow  # the quick figure run (all figures' data)
 def test_report_json_has_every_key(quick):
     out, _ = quick
     report = json.loads((out / "report.json").read_text())
@@ -117,6 +119,7 @@ def test_report_json_has_every_key(quick):
     assert md.count("## ") == len(report["entries"])
 
 
+@pytest.mark.slow  # the quick figure run (all figures' data)
 def test_report_is_recomputed_from_the_data(quick, tmp_path):
     out, _ = quick
     copy = tmp_path / "copy"
@@ -142,6 +145,7 @@ def test_report_is_recomputed_from_the_data(quick, tmp_path):
     assert gone["q_fit"] is None and "quality_factor" in gone["missing"]
 
 
+@pytest.mark.slow  # the quick figure run (all figures' data)
 def test_gamma0_efficiency_is_one_only_at_a_touch_point(quick):
     """The eta = 1 stiffness is a root: eta falls on both sides, as |K - K*|^3."""
     out, _ = quick

@@ -10,14 +10,13 @@ periodic orbit by the implicit function theorem (Lynch et al., J. R. Soc. Interf
 `docs/model.md`); it must agree to `3 x` that error plus `ENGINE_RTOL` relative, the engine's own
 discretisation error carried to the derivative (its primal efficiency is good to 5e-8).
 
-All derivatives of one model kind come from one compiled `vmap` call per mode (`jax.jacrev`,
-i.e. `jax.grad` of each output through one shared reverse trace, and `jax.jvp` along one-hot
-parameter directions).
+All derivatives of one model kind come from one compiled `vmap` call: one linearisation of the
+solve, applied to one-hot parameter directions (forward mode, `jax.jvp`'s rules) and transposed
+(reverse mode, `jax.grad`'s pass), so both modes are checked on every parameter.
 """
 
 import functools
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -50,41 +49,50 @@ def _models(form, kind):
 
 
 @functools.cache
-def _grad_fn(kind):
-    """`jit(vmap(...))` of the gradients of `kind`'s outputs (and, for the series kind, of the
-    Floquet modulus): one function per kind, so a batch of the same model class and size
-    reuses its compilation (`test_grad_against_engine_differences`). Each output is a reverse
-    pass of its own, so the parallel kinds, not checked against the engine, leave it out."""
+def _derivatives_fn(kind):
+    """`jit(vmap(...))` of every first derivative of `kind`'s outputs (and, for the series kind,
+    of the Floquet modulus) from ONE linearisation of `solve_point` (`jax.linearize`, which runs
+    the engine's JVP rules): the forward derivatives along each parameter are the linear map
+    applied to one-hot directions (what `jax.jvp` computes), the gradient of each output is its
+    transpose (`jax.linear_transpose`: the reverse pass of `jax.grad`). One compiled program
+    per kind serves both modes' reference tests and, for a batch of the same model class and
+    size, `test_grad_against_engine_differences`.
+
+    **Returns:** `{"grad": {output: model of gradients}, "tangent": {output: {field: value}}}`.
+    """
     outs = _outputs(kind) + (("floquet_modulus",) if kind == "series" else ())
 
     def values(model):
         r = sw.solve_point(model)
         return jnp.stack([getattr(r, o) for o in outs])
 
-    def grads(model):
-        # One reverse pass (vjp) per output; `jax.grad` of each output is a row of this.
-        rows = jax.jacrev(values)(model)
-        return {o: jax.tree.map(lambda g, i=i: g[i], rows) for i, o in enumerate(outs)}
+    def derivatives(model):
+        _, linear = jax.linearize(values, model)
+        paths, treedef = jax.tree_util.tree_flatten_with_path(model)
+        names = [path[-1].name for path, _ in paths]
 
-    return jax.jit(jax.vmap(grads))
+        def along(j):  # the tangent of every output along the j-th parameter
+            return linear(jax.tree.unflatten(treedef, [jnp.where(j == i, 1.0, 0.0)
+                                                       for i in range(len(names))]))
 
+        tangents = jax.vmap(along)(jnp.arange(len(names)))  # (parameters, outputs)
+        transpose = jax.linear_transpose(linear, model)
+        rows = jax.vmap(lambda ct: transpose(ct)[0])(jnp.eye(len(outs)))
+        return dict(grad={o: jax.tree.map(lambda g, i=i: g[i], rows) for i, o in enumerate(outs)},
+                    tangent={o: {n: tangents[j, i] for j, n in enumerate(names)}
+                             for i, o in enumerate(outs)})
 
-def _jvp_fn(kind, names):
-    """Tangents of gain and efficiency along each parameter: vmap over one-hot directions."""
-    outs = _outputs(kind)
-
-    def directional(model, j):
-        one_hot = jax.tree.map(jnp.zeros_like, model)
-        one_hot = eqx.tree_at(lambda m: [getattr(m, k) for k in names], one_hot,
-                              [jnp.where(j == i, 1.0, 0.0) for i in range(len(names))])
-        _, t = jax.jvp(sw.solve_point, (model,), (one_hot,))
-        return {o: getattr(t, o) for o in outs}
-
-    per_point = jax.vmap(directional, in_axes=(None, 0))
-    return jax.jit(jax.vmap(lambda m: per_point(m, jnp.arange(len(names)))))
+    return jax.jit(jax.vmap(derivatives))
 
 
-@pytest.fixture(scope="module", params=GROUPS, ids=["-".join(g) for g in GROUPS])
+# The non-dimensional series kind runs in the default (fast) tier; every other kind compiles a
+# reverse-mode program of its own and is in the slow tier (`tests/conftest.py`).
+FAST_GROUP = ("nondimensional", "series")
+
+
+@pytest.fixture(scope="module", params=[
+    pytest.param(g, id="-".join(g), marks=() if g == FAST_GROUP else pytest.mark.slow)
+    for g in GROUPS])
 def group(request):
     form, kind = request.param
     model, index, names = _models(form, kind)
@@ -92,15 +100,9 @@ def group(request):
 
 
 @pytest.fixture(scope="module")
-def grads(group):
+def derivatives(group):
     form, kind, index, names, model = group
-    return jax.device_get(_grad_fn(kind)(model))
-
-
-@pytest.fixture(scope="module")
-def tangents(group):
-    form, kind, index, names, model = group
-    return jax.device_get(_jvp_fn(kind, names)(model))
+    return jax.device_get(_derivatives_fn(kind)(model))
 
 
 def _check(engine, entry, obs):
@@ -118,25 +120,25 @@ def test_every_parameter_has_a_reference(group):
                                                                for n in names}
 
 
-def test_grad_against_reference_differences(group, grads):
+def test_grad_against_reference_differences(group, derivatives):
     form, kind, index, names, _ = group
     for entry in _entries(form, kind):
         row = index.index(entry["index"])
         for obs in _outputs(kind):
-            _check(float(getattr(grads[obs], entry["parameter"])[row]), entry, obs)
+            _check(float(getattr(derivatives["grad"][obs], entry["parameter"])[row]), entry, obs)
 
 
-def test_jvp_against_reference_differences(group, tangents):
+def test_jvp_against_reference_differences(group, derivatives):
     form, kind, index, names, _ = group
     for entry in _entries(form, kind):
-        row, col = index.index(entry["index"]), names.index(entry["parameter"])
+        row = index.index(entry["index"])
         for obs in _outputs(kind):
-            _check(float(tangents[obs][row, col]), entry, obs)
+            _check(float(derivatives["tangent"][obs][entry["parameter"]][row]), entry, obs)
 
 
 # ------------------------------------------------- against central differences of the engine
 
-# The same compiled gradients (`_grad_fn`, batches of 3 like the reference's) at points the
+# The same compiled gradients (`_derivatives_fn`, batches of 3 like the reference's) at points the
 # reference does not have: an undamped one among them. SeriesSpringWing points (inertia,
 # stiffness, drag, loss, motor amplitude rad, frequency Hz): the paper's middle
 # inertia/stiffness, an undamped one, and a stiff, lossy, high-N one.
@@ -180,8 +182,8 @@ def _engine_differences(points, fields, cls):
 
 
 @pytest.mark.parametrize("cls, points, fields, outputs", [
-    (sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS,
-     ("efficiency", "gain", "floquet_modulus")),
+    pytest.param(sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS,
+                 ("efficiency", "gain", "floquet_modulus"), marks=pytest.mark.slow),
     (sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",),
      ("efficiency", "floquet_modulus")),
 ], ids=["dimensional-series", "nondimensional-series"])
@@ -189,8 +191,8 @@ def test_grad_against_engine_differences(cls, points, fields, outputs):
     """`jax.grad` of efficiency, gain and the Floquet modulus (the orbit's stability is
     differentiable like the other observables) through the periodic orbit (implicit function
     theorem) against central differences of the engine's own forward solve."""
-    grads = jax.device_get(_grad_fn("series")(
-        batched(cls, **{k: [p[k] for p in points] for k in points[0]})))
+    grads = jax.device_get(_derivatives_fn("series")(
+        batched(cls, **{k: [p[k] for p in points] for k in points[0]}))["grad"])
     fd = _engine_differences(points, fields, cls)
     for obs in outputs:
         for j, name in enumerate(fields):

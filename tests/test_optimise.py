@@ -47,6 +47,7 @@ def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
     assert abs(ref["stiffness"] - float(opt.bennett_reduced_stiffness)) > 0.05
 
 
+@pytest.mark.slow  # the dimensional search, in the API and in the CLI's export
 def test_dimensional_optimal_stiffness_against_scipy_maximiser(capsys, monkeypatch):
     """`optimal_stiffness` of a dimensional system against the scipy maximiser; `springwing
     optimise` on the same system equals it to 1e-12, and its second run is served by the
@@ -93,6 +94,7 @@ def test_bad_objective():
         optimal_stiffness(sw.NondimensionalSeries(3.0, 1.0, 0.1), "speed")
 
 
+@pytest.mark.slow  # shares the second-derivative program of the test above
 def test_efficiency_gradient_against_scipy_differences():
     """`efficiency_gradient` (d eta / dN, d eta / dK_hat) at the fixture's non-dimensional series
     derivative points, against central differences of the scipy reference (error estimate

@@ -627,6 +627,7 @@ def worker_compile_cache(monkeypatch, _compile_cache_in_tmp):
     monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
+@pytest.mark.slow  # starts a local dask cluster
 def test_dask_local_cluster_two_workers_equals_in_process(tmp_path, spec, reference,
                                                           worker_compile_cache):
     """`workers=2`: chunks solved in two LocalCluster worker processes, written by the client,
@@ -637,6 +638,7 @@ def test_dask_local_cluster_two_workers_equals_in_process(tmp_path, spec, refere
     assert_same_results(ds, reference)
 
 
+@pytest.mark.slow  # starts a local dask cluster
 def test_dask_shared_scheduler_two_sweeps():
     """Two sweeps on one scheduler (two users of one SLURM cluster): each gets its own values.
 
