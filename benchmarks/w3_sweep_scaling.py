@@ -31,6 +31,12 @@ is ever held in memory.
 Targets: end to end >= 80% of the in-process rate at 1e5 and 1e6 points (start-up apart at
 1e5, included at 1e6); peak RSS flat (<= 1.25x from the smallest to the largest sweep, and
 from the stand-in's 1e5 to its 1e8 points).
+
+The start-up has a floor no sweep code can remove: a fresh interpreter importing JAX
+(`python -c "import jax"`, timed in the same run, median of 3). Even with every other second
+of start-up gone and the chunks running at the in-process rate, a sweep of `n` points cannot
+beat `(n / rate) / (n / rate + floor)` of the in-process rate; each 1e6-point target line
+reports that bound next to the ratio measured.
 """
 
 import json
@@ -198,6 +204,17 @@ def run_sweep_cli(toml_path, out_path, cache_dir, extra=(), standin=False, stop_
     return res
 
 
+def import_floor(repeats=3):
+    """Median wall seconds of `python -c "import jax"` in a fresh interpreter: the part of any
+    sweep's start-up that precedes the package's own code."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import jax"], check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def in_process_rate(text, repeats):
     """Warm points/s of the sweep's chunk function (`jit(vmap(solve_point))`) in this process,
     on chunks spread evenly over the same grid (the first chunks alone are one corner of it: the
@@ -275,6 +292,8 @@ def run(ctx):
         one(100_000, "nondimensional", "warm", standin=True)  # the stand-in's own baseline
         one(100_000_000, "nondimensional", "warm", standin=True, stop_after=MEMORY_CHUNKS)
 
+    floor = import_floor()
+    ctx.log(f"W3: python -c 'import jax' (start-up floor): {floor:.2f} s")
     rows, targets = [], []
     for r in runs:
         note = f"peak RSS {r['peak_rss_mib']:.0f} MiB"
@@ -303,9 +322,13 @@ def run(ctx):
                     f"W3 1e5 {r['form']} end to end / in-process, start-up apart", ">= 0.80",
                     r["ratio_startup_apart"], r["ratio_startup_apart"] >= 0.8))
             if r["points"] == 1_000_000:
+                ideal = r["points"] / r["in_process_points_per_s"]
+                bound = ideal / (ideal + floor)
                 targets.append(target(
                     f"W3 1e6 {r['form']} end to end / in-process, start-up included", ">= 0.80",
-                    r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8))
+                    r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8,
+                    note=f"start-up {r['startup_s']:.1f} s; bound from the import floor alone "
+                         f"({floor:.2f} s): {bound:.2f}"))
     real = [r for r in runs if r["cache"] == "warm" and not r["standin"]]
     peaks = [r["peak_rss_mib"] for r in real]
     flat = max(peaks) / min(peaks) if peaks else None
@@ -321,6 +344,7 @@ def run(ctx):
                               flat_standin, flat_standin <= 1.25,
                               note=" / ".join(f"{x:.0f}" for x in standin) + " MiB"))
     details = dict(runs=runs, chunk_size=chunk or "default", peak_rss_ratio_max_min=flat,
+                   import_floor_s=floor,
                    peak_rss_ratio_standin=flat_standin, large=large, memory=memory)
     return dict(rows=rows, details=details, targets=targets)
 

@@ -185,7 +185,6 @@ def _start_jacobian(fn, x0):
     W2R). Only the start of the iteration depends on it: derivatives use the exact Jacobian at
     the root (`_shoot_jvp`).
     """
-    n = x0.shape[0]
     steps = _DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0), 1.0)
     points = jnp.concatenate([x0[None], x0[None] + jnp.diag(steps)])
     r = jax.vmap(fn)(points)
