@@ -18,11 +18,13 @@ import springwing_jax as sw  # noqa: F401  (enables float64 before any benchmark
 from ._harness import (
     Context,
     ReferenceCache,
+    cpu_times,
     device,
     fmt_si,
     load_average,
     machine,
     other_processes_cpu,
+    steal_percent,
 )
 
 WORKLOADS = {
@@ -114,6 +116,10 @@ def format_table(rows):
     return "\n".join(out)
 
 
+def _percent(x):
+    return "unknown" if x is None else f"{x:.0f}%"
+
+
 def format_targets(targets, quick=False):
     out = []
     for t in targets:
@@ -138,6 +144,7 @@ def main(argv=None):
         raise SystemExit("benchmarks: float64 is off (jax_enable_x64); every figure here is "
                          "float64")
     started = time.time()
+    cpu_before = cpu_times()
     cache = _quick_cache() if args.quick and not args.no_compilation_cache else None
     results = dict(
         command=" ".join(["python -m benchmarks", *(argv if argv is not None else sys.argv[1:])]),
@@ -169,6 +176,7 @@ def main(argv=None):
     results["load_average_after"] = load_average()
     results["other_processes_cpu_percent_after"] = other_processes_cpu()
     results["wall_s"] = time.time() - started
+    results["cpu_steal_percent"] = steal_percent(cpu_before, cpu_times())
     _write(args.out, results)
     print(format_table(results["rows"]))
     print()
@@ -183,7 +191,8 @@ def main(argv=None):
           f"float64); commit {m.get('commit') or 'unknown'}")
     print(f"machine: {results['machine']['model_name']}, {results['machine']['cpus']} CPUs; "
           f"load average before {results['load_average_before']}, after "
-          f"{results['load_average_after']}; wall {results['wall_s']:.0f} s; "
+          f"{results['load_average_after']}; CPU steal over the run "
+          f"{_percent(results['cpu_steal_percent'])}; wall {results['wall_s']:.0f} s; "
           f"results in {args.out}")
     return 0
 

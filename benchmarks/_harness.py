@@ -196,6 +196,26 @@ def _mem_gib():
         return None
 
 
+def cpu_times():
+    """The machine's cumulative CPU jiffies from `/proc/stat` (Linux): `(total, steal)`, or
+    None where there is no such file."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    # user nice system idle iowait irq softirq steal [guest guest_nice: counted in user]
+    return sum(fields[:8]), fields[7] if len(fields) > 7 else 0
+
+
+def steal_percent(before, after):
+    """Percent of the CPU time between two `cpu_times()` that the hypervisor gave to other
+    machines (steal): on a shared virtual machine, timings taken while it is high are slow."""
+    if before is None or after is None or after[0] <= before[0]:
+        return None
+    return 100.0 * (after[1] - before[1]) / (after[0] - before[0])
+
+
 def load_average():
     try:
         return list(os.getloadavg())

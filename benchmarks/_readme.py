@@ -24,12 +24,14 @@ def provenance(res):
     m = res["machine"]
     load = res.get("load_average_before"), res.get("load_average_after")
     load_text = ", ".join("-" if v is None else f"{v[0]:.2f}" for v in load)
+    steal = res.get("cpu_steal_percent")
+    steal = "" if steal is None else f"; CPU steal over the run {steal:.0f}%"
     return (f"`{res['command']}`, started {res['started']}, {res['wall_s']:.0f} s wall, at "
             f"commit `{m.get('commit') or 'unknown'}`, on **{m.get('device_kind')}** "
             f"({m.get('backend')} backend, {m.get('device_count')} device(s), float64 "
             f"{'on' if m.get('float64') else 'OFF'}); {m['cpus']} CPUs, jax {m['jax']}, "
             f"Python {m['python']}. 1-minute load average before / after: {load_text} "
-            f"(the machine has {m['cpus']} cores).")
+            f"(the machine has {m['cpus']} cores)" + steal + ".")
 
 
 def rows_table(rows):

@@ -65,6 +65,31 @@ def pytest_configure(config):
     use_compilation_cache(path)
 
 
+def _cpu_times():
+    """`(total, steal)` CPU jiffies of the machine from `/proc/stat`, or None (not Linux)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+        return sum(fields[:8]), fields[7]
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+_SESSION_CPU = _cpu_times()
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    # The share of the machine's CPU time the hypervisor gave to other machines during the
+    # session: on a shared virtual machine the suite's time grows with it.
+    now = _cpu_times()
+    if hasattr(config, "workerinput") or _SESSION_CPU is None or now is None:
+        return
+    total = now[0] - _SESSION_CPU[0]
+    if total > 0:
+        steal = 100.0 * (now[1] - _SESSION_CPU[1]) / total
+        terminalreporter.write_line(f"CPU steal during the session: {steal:.0f}%")
+
+
 def pytest_unconfigure(config):
     path = getattr(config, "_springwing_cache_to_remove", None)
     if path:

@@ -1,0 +1,145 @@
+"""Where a sweep's start-up goes: `python -m benchmarks.sweep_startup [N_PER_AXIS]`.
+
+Runs `springwing sweep` on a non-dimensional series grid over the W2 box (`N_PER_AXIS`^3
+points, default 47, about 1e5) as a subprocess, twice with the same temporary compilation
+cache (the first run fills it; only the second, warm run is reported), with the package's
+sweep steps wrapped to note when each starts and ends and on which thread. It prints the
+timeline of the warm run up to the third chunk stored, then the spans a user waits through:
+the interpreter and imports, reading the sweep file and setting up the work store, loading the
+exported chunk function and its compiled executable (the first dispatch), the writer thread's
+start (importing xarray, dask and zarr and writing the final store's layout: concurrent with
+the first chunks), and the first chunk stored. Next to them it times `python -c "import jax"`,
+the floor of any start-up. Nothing is asserted; the output and the cache are removed.
+"""
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+# Run in the sweep's process: wraps the steps with timestamps (seconds since the interpreter
+# started the script) and prints them as `@ seconds thread what` on stderr at the end.
+_TIMED = textwrap.dedent("""
+    import sys, threading, time
+    T0 = time.perf_counter()
+    EVENTS = [(0.0, "MainThread", "interpreter up")]
+
+    def note(what):
+        EVENTS.append((time.perf_counter() - T0, threading.current_thread().name, what))
+
+    from springwing_jax.cli import main
+    note("CLI imported")
+    from springwing_jax.sweep import _chunks, _run, _store
+
+    def wrapped(owner, name, label):
+        f = getattr(owner, name)
+
+        def g(*a, **k):
+            note(label + " >")
+            try:
+                return f(*a, **k)
+            finally:
+                note(label + " <")
+        setattr(owner, name, g)
+
+    wrapped(_chunks, "dispatch", "dispatch")
+    wrapped(_chunks, "collect", "collect")
+    wrapped(_store.FinalZarr, "start", "writer start")
+    wrapped(_store.WorkStore, "write_chunk", "chunk stored")
+    original_create = _store.WorkStore.create.__func__
+
+    def create(cls, *a, **k):
+        note("work store >")
+        try:
+            return original_create(cls, *a, **k)
+        finally:
+            note("work store <")
+    _store.WorkStore.create = classmethod(create)
+    _run.dispatch = _chunks.dispatch
+    try:
+        main(sys.argv[1:])
+    finally:
+        note("done")
+        for t, thread, what in EVENTS:
+            print(f"@ {t:.4f} {thread} {what}", file=sys.stderr)
+""")
+
+
+def _grid(n):
+    return textwrap.dedent(f"""\
+        model = "series"
+        form = "nondimensional"
+
+        [grid]
+        weis_fogh = {{ geomspace = [0.5, 10, {n}] }}
+        reduced_stiffness = {{ linspace = [0.3, 3, {n}] }}
+        loss = {{ linspace = [0.0, 0.5, {n}] }}
+        """)
+
+
+def _run(toml, out, cache):
+    env = dict(os.environ, SPRINGWING_CACHE_DIR=str(cache))
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", _TIMED, "sweep", str(toml), "--out", str(out),
+                           "--overwrite", "--no-progress"], capture_output=True, text=True,
+                          env=env)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"springwing sweep failed: {proc.stderr[-2000:]}")
+    events = []
+    for line in proc.stderr.splitlines():
+        if line.startswith("@ "):
+            _, t, thread, what = line.split(" ", 3)
+            events.append((float(t), thread, what))
+    return wall, events
+
+
+def _first(events, what, thread=None):
+    return next(t for t, th, w in events if w == what and (thread is None or th == thread))
+
+
+def _import_floor(repeats=3):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import jax"], check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main(n=47):
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        toml = tmp / "grid.toml"
+        toml.write_text(_grid(n))
+        _run(toml, tmp / "out.zarr", tmp / "cache")  # fills the cache
+        wall, events = _run(toml, tmp / "out.zarr", tmp / "cache")
+    stored = [t for t, _, w in events if w == "chunk stored <"]
+    print(f"warm `springwing sweep`, {n ** 3:,} points: {wall:.2f} s wall "
+          f"(process start to exit)\n")
+    print("timeline (s since the interpreter ran the script; to the third chunk stored)")
+    shown = {}
+    for t, thread, what in events:
+        shown[what] = shown.get(what, 0) + 1
+        if t <= (stored[2] if len(stored) > 2 else float("inf")) and shown[what] <= 3:
+            print(f"  {t:7.3f}  {thread:18s} {what}")
+    imported = _first(events, "CLI imported")
+    dispatch_in, dispatch_out = _first(events, "dispatch >"), _first(events, "dispatch <")
+    writer_in, writer_out = _first(events, "writer start >"), _first(events, "writer start <")
+    floor = _import_floor()
+    print("\nspans")
+    print(f"  interpreter and imports (to the CLI imported)     {imported:6.2f} s")
+    print(f"  sweep file, checks, work store (to 1st dispatch)  {dispatch_in - imported:6.2f} s")
+    print(f"  first dispatch (exported function + executable)   {dispatch_out - dispatch_in:6.2f}"
+          " s")
+    print(f"  writer start (imports, final layout; concurrent)  {writer_out - writer_in:6.2f} s")
+    print(f"  first chunk stored at                             {stored[0]:6.2f} s")
+    print(f"  python -c 'import jax' (median of 3)              {floor:6.2f} s")
+
+
+if __name__ == "__main__":
+    main(*(int(a) for a in sys.argv[1:]))
