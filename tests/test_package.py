@@ -163,3 +163,20 @@ main(["point", "--weis-fogh", "3", "--reduced-stiffness", "1.2", "--loss", "0.1"
     assert all(abs(v - 2.0) < 1e-9 for v in got["sweep"])
     assert abs(got["exported"] - 2.0) < 1e-9
     assert abs(cli["dummy_observable"] - 2.0) < 1e-9
+
+
+@pytest.mark.slow  # two collections in subprocesses; it runs where the slow tier must (CI)
+def test_slow_tier_is_left_out_by_default_and_runs_under_ci():
+    """The README's test command leaves out the tests marked `slow`; with `CI=true` (what
+    `.ci/run` sets) the same command collects them too (`tests/conftest.py`)."""
+    files = ["tests/test_convergence.py", "tests/test_closed_forms.py"]  # all slow / none slow
+
+    def collected(ci):
+        env = dict(os.environ, CI=ci)
+        proc = subprocess.run([sys.executable, "-m", "pytest", "--co", "-q", "-n", "0", *files],
+                              cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return {line.split("::")[0] for line in proc.stdout.splitlines() if "::" in line}
+
+    assert collected(ci="false") == {"tests/test_closed_forms.py"}
+    assert collected(ci="true") == set(files)
