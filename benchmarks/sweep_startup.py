@@ -13,13 +13,14 @@ the floor of any start-up. Nothing is asserted; the output and the cache are rem
 """
 
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
 import time
 from pathlib import Path
+
+from .w3_sweep_scaling import import_floor
 
 # Run in the sweep's process: wraps the steps with timestamps (seconds since the interpreter
 # started the script) and prints them as `@ seconds thread what` on stderr at the end.
@@ -102,15 +103,6 @@ def _first(events, what, thread=None):
     return next(t for t, th, w in events if w == what and (thread is None or th == thread))
 
 
-def _import_floor(repeats=3):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import jax"], check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main(n=47):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -130,7 +122,7 @@ def main(n=47):
     imported = _first(events, "CLI imported")
     dispatch_in, dispatch_out = _first(events, "dispatch >"), _first(events, "dispatch <")
     writer_in, writer_out = _first(events, "writer start >"), _first(events, "writer start <")
-    floor = _import_floor()
+    floor = import_floor()
     print("\nspans")
     print(f"  interpreter and imports (to the CLI imported)     {imported:6.2f} s")
     print(f"  sweep file, checks, work store (to 1st dispatch)  {dispatch_in - imported:6.2f} s")
