@@ -81,8 +81,13 @@ _SESSION_CPU = _cpu_times()
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     # The share of the machine's CPU time the hypervisor gave to other machines during the
     # session: on a shared virtual machine the suite's time grows with it.
+    if hasattr(config, "workerinput"):
+        return
+    if not run_slow(config):
+        terminalreporter.write_line("the tests marked slow were left out (the default tier); "
+                                    "--slow or CI=true runs them too")
     now = _cpu_times()
-    if hasattr(config, "workerinput") or _SESSION_CPU is None or now is None:
+    if _SESSION_CPU is None or now is None:
         return
     total = now[0] - _SESSION_CPU[0]
     if total > 0:
