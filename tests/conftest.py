@@ -1,4 +1,5 @@
-"""Test configuration: float64, strict dtype and rank promotion, runtime type checks.
+"""Test configuration: float64, strict dtype and rank promotion, runtime type checks, and the
+two tiers (the tests marked `slow` run only with `--slow`, a `-m` expression or `CI=true`).
 
 The package enables float64 on import; doing it here too makes the tests independent of import
 order (scipy references and numpy comparisons are built before any package call). Strict dtype
