@@ -20,7 +20,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from .w3_sweep_scaling import import_floor
+from .w3_sweep_scaling import import_floor, nondimensional_toml
 
 # Run in the sweep's process: wraps the steps with timestamps (seconds since the interpreter
 # started the script) and prints them as `@ seconds thread what` on stderr at the end.
@@ -70,18 +70,6 @@ _TIMED = textwrap.dedent("""
 """)
 
 
-def _grid(n):
-    return textwrap.dedent(f"""\
-        model = "series"
-        form = "nondimensional"
-
-        [grid]
-        weis_fogh = {{ geomspace = [0.5, 10, {n}] }}
-        reduced_stiffness = {{ linspace = [0.3, 3, {n}] }}
-        loss = {{ linspace = [0.0, 0.5, {n}] }}
-        """)
-
-
 def _run(toml, out, cache):
     env = dict(os.environ, SPRINGWING_CACHE_DIR=str(cache))
     t0 = time.perf_counter()
@@ -107,7 +95,7 @@ def main(n=47):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         toml = tmp / "grid.toml"
-        toml.write_text(_grid(n))
+        toml.write_text(nondimensional_toml(n, n, n))
         _run(toml, tmp / "out.zarr", tmp / "cache")  # fills the cache
         wall, events = _run(toml, tmp / "out.zarr", tmp / "cache")
     stored = [t for t, _, w in events if w == "chunk stored <"]

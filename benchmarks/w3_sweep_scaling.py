@@ -111,18 +111,22 @@ class SweepFailed(RuntimeError):
     pass
 
 
+def nondimensional_toml(n_n, n_k, n_g):
+    """A non-dimensional series sweep file over the W2 box, `n_n x n_k x n_g` points."""
+    return textwrap.dedent(f"""\
+        model = "series"
+        form = "nondimensional"
+
+        [grid]
+        weis_fogh = {{ geomspace = [0.5, 10, {n_n}] }}
+        reduced_stiffness = {{ linspace = [0.3, 3, {n_k}] }}
+        loss = {{ linspace = [0.0, 0.5, {n_g}] }}
+        """)
+
+
 def sweep_toml(n, form, chunk_size=None):
     if form == "nondimensional":
-        n_n, n_k, n_g = SIZES[n]
-        text = textwrap.dedent(f"""\
-            model = "series"
-            form = "nondimensional"
-
-            [grid]
-            weis_fogh = {{ geomspace = [0.5, 10, {n_n}] }}
-            reduced_stiffness = {{ linspace = [0.3, 3, {n_k}] }}
-            loss = {{ linspace = [0.0, 0.5, {n_g}] }}
-            """)
+        text = nondimensional_toml(*SIZES[n])
     else:
         n_i, n_k, n_a, n_f = DIMENSIONAL_SIZES[n]
         text = textwrap.dedent(f"""\

@@ -144,19 +144,21 @@ def run_slow(config):
 def pytest_collection_modifyitems(config, items):
     # Two tiers. The default run (the README's test command on a developer's machine) leaves
     # out the tests marked `slow`: each compiles a large program of its own (second
-    # derivatives, whole analyses inside a sweep chunk, one reverse-mode program per model
-    # kind, the figures' data, the convergence study at three step counts) or starts a dask
-    # cluster or a subprocess on a copy of the package. The default tier still checks every
-    # analysis (point, resonance, optimal spring, step response, flow, sweeps, experiments)
-    # against the scipy reference and reverse-mode gradients for one model kind; the slow tier
-    # adds the other kinds' gradients, second derivatives and the minimum-gradient analysis,
+    # derivatives, whole analyses inside a sweep chunk, one derivative program per model kind,
+    # the figures' data, the convergence study at three step counts) or starts a dask cluster
+    # or a subprocess on a copy of the package. The default tier still checks every analysis
+    # (point, resonance, optimal spring, step response, flow, sweeps, experiments) against the
+    # scipy reference, and forward and reverse derivatives for one model kind; the slow tier
+    # adds the other kinds' derivatives, second derivatives and the minimum-gradient analysis,
     # the resonant step sweeps, the figures, the convergence study, dask and the README
     # example. Under CI the same command runs both.
     if not run_slow(config):
-        slow = [item for item in items if item.get_closest_marker("slow")]
+        keep, slow = [], []
+        for item in items:
+            (slow if item.get_closest_marker("slow") else keep).append(item)
         if slow:
             config.hook.pytest_deselected(items=slow)
-            items[:] = [item for item in items if not item.get_closest_marker("slow")]
+            items[:] = keep
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
 

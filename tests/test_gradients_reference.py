@@ -86,7 +86,7 @@ def _derivatives_fn(kind):
 
 
 # The non-dimensional series kind runs in the default (fast) tier; every other kind compiles a
-# reverse-mode program of its own and is in the slow tier (`tests/conftest.py`).
+# derivative program of its own and is in the slow tier (`tests/conftest.py`).
 FAST_GROUP = ("nondimensional", "series")
 
 
