@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._tracing import anchor, carried_like
+
 # XLA:CPU's vector width for the package's jitted solves: AVX-512 (where the CPU has it; on an
 # older CPU LLVM falls back to narrower vectors). The default, 256 bits, leaves the Runge-Kutta
 # fusions spilling registers; results are bitwise the same (benchmarks/README.md, W2R).
@@ -125,6 +127,10 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
         offsets = jnp.arange(steps, dtype=h.dtype).reshape((steps,) + (1,) * h.ndim) * h
         xs = (jnp.sin(offsets), jnp.cos(offsets))
     s0, c0 = jnp.sin(t0), jnp.cos(t0)
+    # Every state starts traced like all of them and the start time (`_tracing.py`): one
+    # trace of the body under vmap and jvp, not one more per constant start.
+    ref = anchor(y0, t0)
+    y0 = tuple(carried_like(u, ref) for u in y0)
     n = len(y0)
     # The carry is packed in complex pairs (the arithmetic stays real): XLA:CPU computes each
     # carried array in its own loop fusion, every one repeating the Runge-Kutta stage chain, so

@@ -15,6 +15,8 @@ import jax
 import jax.extend
 import jax.numpy as jnp
 
+from ._tracing import anchor, carried_like
+
 
 class Search(eqx.Module):
     """Result of `search`: the maximiser `x`, `value` and `aux` there; `lower` and `upper`
@@ -83,14 +85,18 @@ def search(fn, grid, *, half_width=False, iters=48):
         return jax.tree.unflatten(structure, jax.extend.core.jaxpr_as_fun(closed)(x))
 
     v0, d0, aux0 = shapes
-    zero = jnp.zeros((), grid.dtype)
-    false = jnp.array(False)
+    # The loop's state starts traced like what the body closes over (the system: batched under
+    # `vmap`), so that the body, the whole solver, is traced once (`_tracing.py`).
+    ref = anchor(closed.consts, grid)
+    zero = carried_like(jnp.zeros((), grid.dtype), ref)
+    false = carried_like(False, ref)
     init = _SearchState(
-        vals=jnp.full(n, -jnp.inf, grid.dtype), ders=jnp.zeros(n, grid.dtype),
+        vals=carried_like(jnp.full(n, -jnp.inf, grid.dtype), ref),
+        ders=carried_like(jnp.zeros(n, grid.dtype), ref),
         a=zero, b=zero, ca=zero, half=zero, peak_x=zero, peak_v=zero,
-        peak_aux=jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux0),
+        peak_aux=jax.tree.map(lambda s: carried_like(jnp.zeros(s.shape, s.dtype), ref), aux0),
         lower=zero, upper=zero, ok=false, has_lower=false, has_upper=false,
-        i_peak=jnp.array(0),
+        i_peak=carried_like(0, ref),
     )
 
     def body(i, c):

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._canonical import ANGLE, VELOCITY
+from ._tracing import anchor, carried_like
 
 # Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
 # < 2e-12 against 5 at the default 16 steps (3 points: up to 5e-9), on W1 and W2 points.
@@ -195,7 +196,8 @@ def _rectified_jvp(primals, tangents):
         (grads,) = pullback((wg * half) * (value > 0).astype(value.dtype))
         return jax.tree.map(jnp.add, sens, grads), None
 
-    zeros = jax.tree.map(jnp.zeros_like, params)
+    ref = anchor(params, xs)  # sums start traced like the terms (`_tracing.py`)
+    zeros = jax.tree.map(lambda u: carried_like(jnp.zeros_like(u), ref), params)
     sens, _ = jax.lax.scan(node, zeros, xs)
     rows = sum(jax.tree.leaves(jax.tree.map(jnp.multiply, sens, dparams)))
     return out, _sum_rows(rows)

@@ -34,6 +34,7 @@ import numpy as np
 
 from ._canonical import ANGLE, VELOCITY, CanonicalOscillator
 from ._flow import first_harmonic, half_period
+from ._tracing import anchor, carried_like
 
 
 class Status(eqx.Enumeration):
@@ -208,8 +209,9 @@ def _broyden(fn, x0, config):
     """
 
     jac0, r0 = _start_jacobian(fn, x0)
-    init = _BroydenState(x=x0, residual=r0, iteration=jnp.array(0),
-                         inverse=jnp.linalg.inv(jac0), done=jnp.array(False))
+    ref = anchor(x0, r0)  # the counter and flag start batched like x (`_tracing.py`)
+    init = _BroydenState(x=x0, residual=r0, iteration=carried_like(0, ref),
+                         inverse=jnp.linalg.inv(jac0), done=carried_like(False, ref))
 
     def cond(c):
         return (c.iteration < config.max_iterations) & ~c.done

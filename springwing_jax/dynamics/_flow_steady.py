@@ -22,6 +22,7 @@ import numpy as np
 
 from .._observable import observable
 from .._steady import SolverConfig
+from .._tracing import anchor, carried_like
 from ._plant import Flow, plant_of
 from ._simulate import steady_start
 
@@ -154,7 +155,9 @@ def _newton(plant, y0, iterations):
         dy = jnp.linalg.solve(jac, r)
         return k + 1, y - dy, jnp.max(jnp.abs(dy)), ok
 
-    start = (jnp.array(0, np.int32), y0, jnp.array(np.inf, y0.dtype), jnp.isfinite(y0).all())
+    ref = anchor(y0, plant)  # the whole carry starts batched like y (`_tracing.py`)
+    start = (carried_like(jnp.array(0, np.int32), ref), y0,
+             carried_like(jnp.array(np.inf, y0.dtype), ref), jnp.isfinite(y0).all())
     k, y, step, ok = jax.lax.while_loop(cond, body, start)
     return y, k, ok & (step <= _STEP_TOL)
 
