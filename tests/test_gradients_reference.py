@@ -50,8 +50,8 @@ def _models(form, kind):
 
 @functools.cache
 def _derivatives_fn(kind):
-    """`jit(vmap(...))` of every first derivative of `kind`'s outputs (and, for the series kind,
-    of the Floquet modulus) from ONE linearisation of `solve_point` (`jax.linearize`, which runs
+    """`jit(vmap(...))` of every first derivative of `kind`'s outputs from ONE linearisation of
+    `solve_point` (`jax.linearize`, which runs
     the engine's JVP rules): the forward derivatives along each parameter are the linear map
     applied to one-hot directions (what `jax.jvp` computes), the gradient of each output is its
     transpose (`jax.linear_transpose`: the reverse pass of `jax.grad`). One compiled program
@@ -60,7 +60,7 @@ def _derivatives_fn(kind):
 
     **Returns:** `{"grad": {output: model of gradients}, "tangent": {output: {field: value}}}`.
     """
-    outs = _outputs(kind) + (("floquet_modulus",) if kind == "series" else ())
+    outs = _outputs(kind)
 
     def values(model):
         r = sw.solve_point(model)
@@ -83,6 +83,11 @@ def _derivatives_fn(kind):
                              for i, o in enumerate(outs)})
 
     return jax.jit(jax.vmap(derivatives))
+
+
+# `jax.grad` of the Floquet modulus, a program of its own: in `_derivatives_fn` it doubled that
+# program's compile (41 s of CPU against 19 s without it), so it is checked in the slow tier.
+_floquet_gradient = jax.jit(jax.vmap(jax.grad(lambda m: sw.solve_point(m).floquet_modulus)))
 
 
 # The non-dimensional series kind runs in the default (fast) tier; every other kind compiles a
@@ -183,16 +188,24 @@ def _engine_differences(points, fields, cls):
 
 @pytest.mark.parametrize("cls, points, fields, outputs", [
     pytest.param(sw.SeriesSpringWing, SERIES_POINTS, SERIES_FD_FIELDS,
-                 ("efficiency", "gain", "floquet_modulus"), marks=pytest.mark.slow),
-    (sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",),
-     ("efficiency", "floquet_modulus")),
-], ids=["dimensional-series", "nondimensional-series"])
+                 ("efficiency", "gain", "floquet_modulus"), marks=pytest.mark.slow,
+                 id="dimensional-series"),
+    pytest.param(sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",),
+                 ("efficiency",), id="nondimensional-series"),
+    pytest.param(sw.NondimensionalSeries, NONDIM_POINTS, ("reduced_stiffness",),
+                 ("floquet_modulus",), marks=pytest.mark.slow,
+                 id="nondimensional-series-floquet"),
+])
 def test_grad_against_engine_differences(cls, points, fields, outputs):
     """`jax.grad` of efficiency, gain and the Floquet modulus (the orbit's stability is
     differentiable like the other observables) through the periodic orbit (implicit function
     theorem) against central differences of the engine's own forward solve."""
-    grads = jax.device_get(_derivatives_fn("series")(
-        batched(cls, **{k: [p[k] for p in points] for k in points[0]}))["grad"])
+    model = batched(cls, **{k: [p[k] for p in points] for k in points[0]})
+    grads = {}
+    if set(outputs) - {"floquet_modulus"}:
+        grads = jax.device_get(_derivatives_fn("series")(model)["grad"])
+    if "floquet_modulus" in outputs:
+        grads["floquet_modulus"] = jax.device_get(_floquet_gradient(model))
     fd = _engine_differences(points, fields, cls)
     for obs in outputs:
         for j, name in enumerate(fields):

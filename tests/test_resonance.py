@@ -20,12 +20,14 @@ CASES = [  # (loss, motor amplitude in degrees)
 
 @pytest.fixture(scope="module")
 def results():
-    loss = jnp.array([c[0] for c in CASES])
-    amp = jnp.deg2rad(jnp.array([c[1] for c in CASES]))
-    n = len(CASES)
-    systems = sw.SeriesSpringWing(jnp.full(n, INERTIA), jnp.full(n, K), jnp.full(n, GAMMA),
-                                  loss, amp, jnp.ones(n))
-    return jax.jit(jax.vmap(resonance))(systems)
+    """The cases' `Resonance`s, stacked. One `resonance_jit` call per case: the scalar program
+    the CLI tests compare with (`test_cli_analyses.py`), so the session compiles it once."""
+    def system(loss, amp_deg):
+        return sw.SeriesSpringWing(*(jnp.asarray(x, dtype=jnp.float64) for x in (
+            INERTIA, K, GAMMA, loss, np.deg2rad(amp_deg), 1.0)))
+
+    found = [sw.resonance_jit(system(*c)) for c in CASES]
+    return jax.tree.map(lambda *x: jnp.stack(x), *found)
 
 
 def _ref_gain(loss, amp_deg, f):
