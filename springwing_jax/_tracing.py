@@ -6,8 +6,10 @@ carry that entered the loop unbatched (under `jax.vmap`) or with a zero tangent 
 point, one trace of the body per change. A constant start next to a batched state (the zero
 velocity at a reversal, the Fourier states, an iteration counter) therefore costs a second trace
 of the whole Runge-Kutta body, and more under nested transformations. Starting such carries
-"like" the state they will depend on makes the first trace the last; the values are unchanged.
-For the Hessian-vector product of the efficiency this cut tracing from 15.6 to 10.6 s.
+"like" the state they will depend on makes the first trace the last; the values are unchanged
+(`carried_like`).
+Tracing `minimum_gradient_stiffness` under `vmap` took 53 s of CPU before and 25 s after
+(`python -m benchmarks.trace_cost`; benchmarks/README.md).
 """
 
 import jax
@@ -27,11 +29,13 @@ def carried_like(value, ref):
     """`value` unchanged, but traced like the scalar `ref` (from `anchor`): batched where `ref`
     is and, for an inexact `value`, with a tangent (identically zero) where `ref` has one.
 
-    The value is bitwise unchanged: it gains `-0.0` (`x + -0.0 == x` for every `x`, signed
-    zeros included), and a non-finite `ref` is replaced by 0 first, so it cannot leak in.
+    A float `value` gains `+0.0` (zero times the magnitude of `ref`, with a non-finite `ref`
+    replaced by 0 first, so that it cannot leak in): every value comes back bitwise as it went
+    in, except `-0.0`, which becomes `+0.0` (IEEE `-0 + +0`), and subnormals, which XLA:CPU
+    flushes to zero in any arithmetic. The engine's constant starts are `+0.0` and ones.
     """
     value = jnp.asarray(value)
     if jnp.issubdtype(value.dtype, jnp.floating):
         finite = jnp.where(jnp.isfinite(ref), ref, 0.0)
-        return value + (-0.0 * jnp.abs(finite)).astype(value.dtype)
+        return value + (0.0 * jnp.abs(finite)).astype(value.dtype)
     return jnp.where(ref == ref, value, value)
