@@ -77,7 +77,8 @@ def main(argv=None):
             for t in ("old", "new"):
                 runs[t, prog].append(child(os.path.abspath(getattr(args, t)), prog))
                 print(f"round {r + 1} {prog} {t}: {runs[t, prog][-1]}", flush=True)
-    print("\n| program | trace+lower CPU s old / new | ratio | XLA compile CPU s old / new | ratio |")
+    print("\n| program | trace+lower CPU s old / new | ratio "
+          "| XLA compile CPU s old / new | ratio |")
     print("|---|---:|---:|---:|---:|")
     totals = {"old": [0.0, 0.0], "new": [0.0, 0.0]}
     for prog in programs:
