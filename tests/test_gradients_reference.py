@@ -85,8 +85,8 @@ def _derivatives_fn(kind):
     return jax.jit(jax.vmap(derivatives))
 
 
-# `jax.grad` of the Floquet modulus, a program of its own: in `_derivatives_fn` it doubled that
-# program's compile (41 s of CPU against 19 s without it), so it is checked in the slow tier.
+# `jax.grad` of the Floquet modulus, a program of its own: in `_derivatives_fn` it was about half
+# of that program's compile, so it is checked in the slow tier.
 _floquet_gradient = jax.jit(jax.vmap(jax.grad(lambda m: sw.solve_point(m).floquet_modulus)))
 
 
