@@ -39,11 +39,21 @@ print(json.dumps(dict(points_per_s=n / tf, grad_over_forward=tg / tf)))
 '''
 
 
-def child(tree, points):
-    env = dict(os.environ, PYTHONPATH=tree, JAX_PLATFORMS="cpu")
-    out = subprocess.run([sys.executable, "-c", CHILD, tree, str(points)], env=env,
-                         capture_output=True, text=True, cwd=tree, check=True)
+def run_in_tree(code, tree, *args, **env):
+    """Run `code` (`python -c`) in a child process that imports the package from `tree`
+    (`PYTHONPATH=tree`, CPU backend, extra environment `env`), with `tree` and `args` as its
+    arguments; its last stdout line, parsed as JSON. A failure exits with its last stderr line."""
+    env = dict(os.environ, PYTHONPATH=tree, JAX_PLATFORMS="cpu", **env)
+    out = subprocess.run([sys.executable, "-c", code, tree, *map(str, args)], env=env,
+                         capture_output=True, text=True, cwd=tree)
+    if out.returncode:
+        raise SystemExit(f"{tree} {' '.join(map(str, args))}: "
+                         f"{out.stderr.strip().splitlines()[-1]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def child(tree, points):
+    return run_in_tree(CHILD, tree, points)
 
 
 def main(argv=None):

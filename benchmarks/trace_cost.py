@@ -15,11 +15,11 @@ derivatives). Only the public API common to both trees is used.
 """
 
 import argparse
-import json
 import os
 import statistics
-import subprocess
 import sys
+
+from .compare_commits import run_in_tree
 
 PROGRAMS = ("point", "grad", "optimal", "resonance", "minimum_gradient")
 
@@ -52,12 +52,7 @@ print(json.dumps(dict(trace_lower_cpu_s=c1 - c0, compile_cpu_s=c2 - c1)))
 
 def child(tree, program):
     # No persistent compilation cache: every child compiles from scratch.
-    env = dict(os.environ, PYTHONPATH=tree, JAX_PLATFORMS="cpu", JAX_ENABLE_COMPILATION_CACHE="0")
-    out = subprocess.run([sys.executable, "-c", CHILD, tree, program], env=env,
-                         capture_output=True, text=True, cwd=tree)
-    if out.returncode:
-        raise SystemExit(f"{tree} {program}: {out.stderr.strip().splitlines()[-1]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_in_tree(CHILD, tree, program, JAX_ENABLE_COMPILATION_CACHE="0")
 
 
 def main(argv=None):
