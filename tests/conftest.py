@@ -150,9 +150,8 @@ def pytest_collection_modifyitems(config, items):
     # (point, resonance, optimal spring, step response, flow, sweeps, experiments) against the
     # scipy reference, and forward and reverse derivatives for one model kind; the slow tier
     # adds the other kinds' derivatives and the Floquet modulus's, second derivatives and the
-    # minimum-gradient analysis,
-    # the resonant step sweeps, the figures, the convergence study, dask and the README
-    # example. Under CI the same command runs both.
+    # minimum-gradient analysis, the resonant step sweeps, the figures, the convergence study,
+    # dask and the README example. Under CI the same command runs both.
     if not run_slow(config):
         keep, slow = [], []
         for item in items:
