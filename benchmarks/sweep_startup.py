@@ -7,7 +7,7 @@ sweep steps wrapped to note when each starts and ends and on which thread. It pr
 timeline of the warm run up to the third chunk stored, then the spans a user waits through:
 the interpreter and imports, reading the sweep file and setting up the work store, loading the
 exported chunk function and its compiled executable (the first dispatch), the writer thread's
-start (importing xarray, dask and zarr and writing the final store's layout: concurrent with
+start (importing zarr and writing the final store's layout: concurrent with
 the first chunks), and the first chunk stored. Next to them it times `python -c "import jax"`,
 the floor of any start-up. Nothing is asserted; the output and the cache are removed.
 """

@@ -47,7 +47,7 @@ def sweep(
     Results are stored durably chunk by chunk; an interrupted, killed or failed sweep keeps its
     finished chunks and continues with --resume. One sweep at a time may write an output."""
     t0 = time.perf_counter()
-    # Imported here, not at the top: xarray, zarr and dask would slow every other command.
+    # Imported here, not at the top: zarr would slow every other command.
     from ..sweep import (
         SchedulerError,
         StoreError,
@@ -74,9 +74,9 @@ def sweep(
                f"-> {out}", err=True)
     timings = {"start": time.perf_counter() - t0}
     try:
-        ds = run_sweep(spec, out, resume=resume, overwrite=overwrite, progress=progress,
-                       scheduler=scheduler, workers=workers,
-                       log=lambda line: typer.echo(line, err=True), timings=timings)
+        run_sweep(spec, out, resume=resume, overwrite=overwrite, progress=progress,
+                  scheduler=scheduler, workers=workers, open_result=False,
+                  log=lambda line: typer.echo(line, err=True), timings=timings)
     except (StoreError, SchedulerError) as err:
         raise UserError(str(err)) from None
     except StoreFault as err:
@@ -86,7 +86,6 @@ def sweep(
         sys.exit(128 + err.signum)
     from ..sweep._store import count_true
 
-    ds.close()
     n_ok = count_true(out, "converged")  # straight from the store: no dask graph, no threads
     wall = time.perf_counter() - t0
     first = timings.get("first_chunk")

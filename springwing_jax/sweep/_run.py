@@ -173,7 +173,7 @@ def _stderr(message):
 
 
 def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
-              scheduler=None, workers=None, log=None, timings=None):
+              scheduler=None, workers=None, log=None, timings=None, open_result=True):
     """Run a validated sweep; return the labelled `xarray.Dataset`.
 
     **Arguments:**
@@ -192,6 +192,9 @@ def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
     - `log`: where one-line notes go (`recomputed 1 damaged chunk`, ...); default stderr.
     - `timings`: optional dict, filled with seconds since the call: `first_chunk` (the first
       chunk stored: start-up and compilation), `chunks` (all stored), `total`.
+    - `open_result`: with `out`, return the Dataset opened (lazily) from it; False returns
+      None instead, and a Zarr sweep then never imports xarray or dask (the CLI reads its
+      summary straight from the store).
 
     **Raises:** `StoreError` (bad output path, exit 2 in the CLI), `StoreBusy` (another sweep
     is writing `out`), `StoreFault` (a filesystem fault while running; finished chunks are
@@ -220,11 +223,12 @@ def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
     check_output(out, resume=resume, overwrite=overwrite)
     lock, created = acquire(out)
     try:
-        return _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite,
-                           scheduler, workers, timings, t0)
+        _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite,
+                    scheduler, workers, timings, t0)
     finally:
         lock.release()
         timings["total"] = time.perf_counter() - t0
+    return open_results(out) if open_result else None
 
 
 def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, scheduler,
@@ -233,7 +237,7 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
     if resume and out.exists():
         remove(partial)  # ours (just made), or left by a run stopped after its final rename
         log(f"{out} is already complete; nothing to do")
-        return open_results(out)
+        return
     store = None
     if not created and not overwrite:
         store = WorkStore.open(partial, spec)  # a different sweep's store: StoreError
@@ -292,4 +296,3 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
     if damaged:
         log(f"recomputed {len(damaged)} damaged chunk{'s' if len(damaged) > 1 else ''} "
             "(data that did not match its checksum)")
-    return open_results(out)

@@ -25,8 +25,9 @@ store removed. The output therefore appears whole and checked, or not at all.
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
 
-xarray, dask and zarr are imported where they are first needed (the final store's layout,
-written on the writer thread while the first chunk computes), not with the package.
+zarr is imported where it is first needed (the final store's layout, written on the writer
+thread while the first chunk computes), xarray and dask only to write a netCDF output or to
+open the results: not with the package, and not in a Zarr sweep's start-up.
 """
 
 import bisect
@@ -43,8 +44,8 @@ import numpy as np
 
 from .. import __version__
 from .._parameters import UNITS
-from .._steady import SolverConfig
 from ._chunks import chunk_starts, output_variables
+from ._layout import attributes
 
 SUFFIXES = (".zarr", ".nc")
 FINAL_BLOCK = 2**18  # elements per block of the final arrays (2 MiB of float64)
@@ -463,22 +464,6 @@ def _block_range(spec, location):
     return start, start + size
 
 
-def attributes(spec):
-    solver = SolverConfig(**spec.solver).to_dict()
-    return {
-        "title": f"springwing-jax {spec.analysis} sweep: {spec.form} {spec.model} system",
-        "analysis": spec.analysis,
-        "model": spec.model,
-        "form": spec.form,
-        "sweep": json.dumps(spec.to_dict()),
-        "sweep_file": spec.source,
-        "springwing_jax_version": __version__,
-        "solver": json.dumps(solver),
-        "integrator": "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period",
-        "dimensions": "one per swept parameter (list or range); numbers are scalar coordinates",
-    }
-
-
 def dataset(spec, arrays):
     """The labelled Dataset of a sweep from its data arrays (numpy or dask, grid-shaped or flat)."""
     dims = tuple(spec.axes)
@@ -625,19 +610,11 @@ class FinalZarr:
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
-        import dask.array as da
-        import zarr
+        from ._layout import write_layout
 
         remove(self.path)
-        spec = self.store.spec
-        # One lazy, never computed, dask chunk per variable (a graph of one task per block would
-        # cost memory in proportion to the grid); the Zarr chunks are set by the encoding.
-        empty = {n: da.empty(spec.shape, chunks=spec.shape, dtype=d)
-                 for n, d in self.store.variables.items()}
-        encoding = {n: {"chunks": self.chunks} for n in empty} if spec.shape else None
-        dataset(spec, empty).to_zarr(str(self.path), mode="w", consolidated=False,
-                                     compute=False, encoding=encoding)
-        self.group = zarr.open_group(str(self.path), mode="r+")
+        self.group = write_layout(self.path, self.store.spec, self.store.variables,
+                                  self.chunks)
         _fsync_tree(self.path)  # the layout and the coordinates
         self.chunk_done(*done)
 

@@ -1,0 +1,94 @@
+"""The final Dataset's labels and its Zarr layout, written with zarr alone.
+
+A sweep's final Zarr store is written while the sweep runs: first its layout (the group's
+attributes, the coordinates, empty data arrays), then each block of the data as its chunks are
+stored. The layout is the store `xarray.Dataset.to_zarr` writes for the same Dataset (zarr
+format 3; `tests/test_store_layout.py` compares the two, file by file), but written here with
+zarr directly: xarray and dask then stay out of a sweep's start-up, where their imports cost
+about a second of the 2 cores the first chunks are solved on. `open_results` (xarray) reads the
+store back as the labelled Dataset.
+
+The conventions xarray follows, and this module with it:
+
+- one array per coordinate and per data variable, each with `dimension_names`;
+- floating-point arrays have the fill value NaN, also stated as the `_FillValue` attribute
+  (base64 of its bytes); integer and boolean arrays have zarr's default fill value and no
+  such attribute;
+- each data variable names the scalar coordinates in its `coordinates` attribute (sorted,
+  space-separated): that is how xarray restores them as coordinates;
+- zarr's default chunks and codecs for the coordinates, the block shape `chunks` for the data.
+"""
+
+import base64
+import json
+
+import numpy as np
+
+from .. import __version__
+from .._parameters import UNITS
+from .._steady import SolverConfig
+
+
+def attributes(spec):
+    """The final Dataset's global attributes: what was swept, how, and with which version."""
+    solver = SolverConfig(**spec.solver).to_dict()
+    return {
+        "title": f"springwing-jax {spec.analysis} sweep: {spec.form} {spec.model} system",
+        "analysis": spec.analysis,
+        "model": spec.model,
+        "form": spec.form,
+        "sweep": json.dumps(spec.to_dict()),
+        "sweep_file": spec.source,
+        "springwing_jax_version": __version__,
+        "solver": json.dumps(solver),
+        "integrator": "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period",
+        "dimensions": "one per swept parameter (list or range); numbers are scalar coordinates",
+    }
+
+
+def _fill(dtype):
+    """`(fill_value, extra attributes)` of an array of `dtype`, as xarray writes them."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        nan = np.array(np.nan, dtype=dtype.newbyteorder("<"))
+        return np.nan, {"_FillValue": base64.standard_b64encode(nan.tobytes()).decode()}
+    return None, {}
+
+
+def _array(group, name, values_or_shape, dtype, dims, attrs, chunks=None):
+    fill, extra = _fill(dtype)
+    shape = np.shape(values_or_shape) if chunks is None else values_or_shape
+    kwargs = {} if chunks is None else {"chunks": chunks}
+    array = group.create_array(name, shape=shape, dtype=dtype, fill_value=fill,
+                               dimension_names=dims or None, attributes={**attrs, **extra},
+                               **kwargs)
+    if chunks is None:
+        array[...] = values_or_shape
+    return array
+
+
+def write_layout(path, spec, variables, chunks):
+    """Write the final store's layout at `path` (a new folder): global attributes, coordinate
+    values, and the data `variables` (`{name: dtype}`) as empty arrays of block shape `chunks`.
+
+    Returns the zarr group, open for writing the blocks.
+    """
+    import zarr
+
+    from ._chunks import output_variables
+
+    group = zarr.open_group(str(path), mode="w-", zarr_format=3, attributes=attributes(spec))
+    for name, values in spec.axes.items():
+        values = np.asarray(values, dtype=np.float64)
+        _array(group, name, values, values.dtype, (name,), {"units": UNITS[name]})
+    for name, value in spec.scalars.items():
+        _array(group, name, np.float64(value), np.float64, (), {"units": UNITS[name]})
+    meta = output_variables(spec)
+    scalars = " ".join(sorted(spec.scalars))
+    dims = tuple(spec.axes)
+    for name, dtype in variables.items():
+        attrs = {"units": meta[name].unit, "long_name": meta[name].description}
+        if scalars:
+            attrs["coordinates"] = scalars
+        _array(group, name, spec.shape, np.dtype(dtype), dims, attrs, chunks=chunks)
+    return group

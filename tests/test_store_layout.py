@@ -1,0 +1,108 @@
+"""The final Zarr store's layout, written with zarr alone, is the one xarray writes.
+
+A sweep writes its final store's layout (`springwing_jax.sweep._layout.write_layout`) without
+xarray or dask, to keep them out of its start-up. The reference here is xarray itself: the same
+Dataset, as lazy dask arrays, written by `Dataset.to_zarr(compute=False)` with the same block
+encoding (how the package wrote the layout before). Both stores must hold the same files, the
+same metadata (every `zarr.json`, compared as JSON) and the same coordinate bytes, and open as
+identical Datasets.
+"""
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+from springwing_jax.sweep import parse_sweep
+from springwing_jax.sweep._chunks import output_variables
+from springwing_jax.sweep._layout import write_layout
+from springwing_jax.sweep._store import dataset, final_chunks
+
+GRIDS = {
+    # two swept axes and a scalar coordinate
+    "2-d": """model = "series"\nform = "nondimensional"\n[grid]
+weis_fogh = { geomspace = [0.5, 10, 3] }\nreduced_stiffness = { linspace = [0.3, 3, 2] }
+loss = 0.1\n""",
+    # one long axis (zarr chooses the coordinate's chunks) and four scalars, data blocks split
+    "long axis": """model = "series"\nform = "dimensional"\n[grid]
+inertia = 1e-2\nstiffness = { linspace = [0.1, 0.6, 600000] }\ndrag = 1e-3\nloss = 0.1
+motor_amplitude = 30\nfrequency = 2\n""",
+    # nothing swept: every array a scalar
+    "no axis": """model = "parallel"\nform = "nondimensional"\n[grid]
+weis_fogh = 2\nreduced_stiffness = 1\nloss = 0.1\n""",
+}
+
+
+def _spec(text):
+    return parse_sweep(tomllib.loads(text), source=text)
+
+
+def _xarray_layout(path, spec, variables, chunks):
+    import dask.array as da
+
+    empty = {n: da.empty(spec.shape, chunks=spec.shape, dtype=d) for n, d in variables.items()}
+    encoding = {n: {"chunks": chunks} for n in empty} if spec.shape else None
+    dataset(spec, empty).to_zarr(str(path), mode="w", consolidated=False, compute=False,
+                                 encoding=encoding)
+
+
+def _files(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("grid", list(GRIDS))
+def test_layout_is_xarrays(tmp_path, grid):
+    import xarray as xr
+
+    spec = _spec(GRIDS[grid])
+    variables = {n: np.dtype(o.dtype) for n, o in output_variables(spec).items()}
+    chunks = final_chunks(spec.shape)
+    ours, theirs = tmp_path / "ours.zarr", tmp_path / "xarray.zarr"
+    write_layout(ours, spec, variables, chunks)
+    _xarray_layout(theirs, spec, variables, chunks)
+
+    assert _files(ours) == _files(theirs)
+    for name in _files(theirs):
+        a, b = (ours / name).read_bytes(), (theirs / name).read_bytes()
+        if name.endswith("zarr.json"):
+            assert json.loads(a) == json.loads(b), name
+        else:
+            assert a == b, name
+    with xr.open_zarr(ours, consolidated=False) as a, \
+            xr.open_zarr(theirs, consolidated=False) as b:
+        xr.testing.assert_identical(a, b)
+        if grid == "long axis":
+            assert a.attrs["sweep_file"] == GRIDS[grid]
+            np.testing.assert_array_equal(a["stiffness"].values, spec.axes["stiffness"])
+            assert float(a["frequency"]) == 2.0
+            assert a["gain"].encoding["chunks"] == chunks
+
+
+def test_layout_refuses_an_existing_store(tmp_path):
+    spec = _spec(GRIDS["2-d"])
+    variables = {n: np.dtype(o.dtype) for n, o in output_variables(spec).items()}
+    write_layout(tmp_path / "a.zarr", spec, variables, final_chunks(spec.shape))
+    with pytest.raises(Exception, match="a.zarr|exists|contains"):
+        write_layout(tmp_path / "a.zarr", spec, variables, final_chunks(spec.shape))
+
+
+def test_layout_imports_neither_xarray_nor_dask(tmp_path):
+    code = f"""
+import sys, tomllib
+import numpy as np
+from springwing_jax.sweep import parse_sweep
+from springwing_jax.sweep._chunks import output_variables
+from springwing_jax.sweep._layout import write_layout
+from springwing_jax.sweep._store import final_chunks
+text = {GRIDS["2-d"]!r}
+spec = parse_sweep(tomllib.loads(text), source=text)
+variables = {{n: np.dtype(o.dtype) for n, o in output_variables(spec).items()}}
+write_layout({str(tmp_path / "a.zarr")!r}, spec, variables, final_chunks(spec.shape))
+print(sorted(m for m in ("xarray", "dask", "pandas") if m in sys.modules))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
