@@ -28,7 +28,7 @@ weis_fogh = { geomspace = [0.5, 10, 3] }\nreduced_stiffness = { linspace = [0.3,
 loss = 0.1\n""",
     # one long axis (zarr chooses the coordinate's chunks) and four scalars, data blocks split
     "long axis": """model = "series"\nform = "dimensional"\n[grid]
-inertia = 1e-2\nstiffness = { linspace = [0.1, 0.6, 600000] }\ndrag = 1e-3\nloss = 0.1
+inertia = 1e-2\nstiffness = { linspace = [0.1, 0.6, 300000] }\ndrag = 1e-3\nloss = 0.1
 motor_amplitude = 30\nfrequency = 2\n""",
     # nothing swept: every array a scalar
     "no axis": """model = "parallel"\nform = "nondimensional"\n[grid]
