@@ -5,13 +5,15 @@ xarray or dask, to keep them out of its start-up. The reference here is xarray i
 Dataset, as lazy dask arrays, written by `Dataset.to_zarr(compute=False)` with the same block
 encoding (how the package wrote the layout before). Both stores must hold the same files, the
 same metadata (every `zarr.json`, compared as JSON) and the same coordinate bytes, and open as
-identical Datasets.
+identical Datasets. The grids: three made here (two axes and a scalar, one long axis, no axis)
+and every sweep file in `sweeps/`.
 """
 
 import json
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,6 +36,9 @@ motor_amplitude = 30\nfrequency = 2\n""",
     "no axis": """model = "parallel"\nform = "nondimensional"\n[grid]
 weis_fogh = 2\nreduced_stiffness = 1\nloss = 0.1\n""",
 }
+# and every sweep file the repository ships (other analyses: other variables and dtypes)
+SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
+GRIDS.update({path.name: path.read_text() for path in sorted(SWEEPS.glob("*.toml"))})
 
 
 def _spec(text):
