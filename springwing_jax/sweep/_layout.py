@@ -27,6 +27,7 @@ import numpy as np
 from .. import __version__
 from .._parameters import UNITS
 from .._steady import SolverConfig
+from ._chunks import output_variables
 
 
 def attributes(spec):
@@ -55,16 +56,18 @@ def _fill(dtype):
     return None, {}
 
 
-def _array(group, name, values_or_shape, dtype, dims, attrs, chunks=None):
+def _create(group, name, shape, dtype, dims, attrs, **chunks):
+    """An array of the layout: xarray's fill value and `_FillValue`, zarr's default codecs."""
     fill, extra = _fill(dtype)
-    shape = np.shape(values_or_shape) if chunks is None else values_or_shape
-    kwargs = {} if chunks is None else {"chunks": chunks}
-    array = group.create_array(name, shape=shape, dtype=dtype, fill_value=fill,
-                               dimension_names=dims or None, attributes={**attrs, **extra},
-                               **kwargs)
-    if chunks is None:
-        array[...] = values_or_shape
-    return array
+    return group.create_array(name, shape=shape, dtype=dtype, fill_value=fill,
+                              dimension_names=dims or None, attributes={**attrs, **extra},
+                              **chunks)
+
+
+def _coordinate(group, name, values, dims):
+    """A coordinate array holding `values` (float64), in zarr's default chunks."""
+    values = np.asarray(values, dtype=np.float64)
+    _create(group, name, values.shape, values.dtype, dims, {"units": UNITS[name]})[...] = values
 
 
 def write_layout(path, spec, variables, chunks):
@@ -75,20 +78,17 @@ def write_layout(path, spec, variables, chunks):
     """
     import zarr
 
-    from ._chunks import output_variables
-
     group = zarr.open_group(str(path), mode="w-", zarr_format=3, attributes=attributes(spec))
     for name, values in spec.axes.items():
-        values = np.asarray(values, dtype=np.float64)
-        _array(group, name, values, values.dtype, (name,), {"units": UNITS[name]})
+        _coordinate(group, name, values, (name,))
     for name, value in spec.scalars.items():
-        _array(group, name, np.float64(value), np.float64, (), {"units": UNITS[name]})
+        _coordinate(group, name, value, ())
     meta = output_variables(spec)
     scalars = " ".join(sorted(spec.scalars))
-    dims = tuple(spec.axes)
     for name, dtype in variables.items():
         attrs = {"units": meta[name].unit, "long_name": meta[name].description}
         if scalars:
             attrs["coordinates"] = scalars
-        _array(group, name, spec.shape, np.dtype(dtype), dims, attrs, chunks=chunks)
+        _create(group, name, spec.shape, np.dtype(dtype), tuple(spec.axes), attrs,
+                chunks=chunks)
     return group
