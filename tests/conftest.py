@@ -12,7 +12,7 @@ at run time (with beartype) in every test, as optimistix does.
 Compilation dominates the suite's time, and every process would compile the same programs
 (`solve_point`, resonance, optimal springs, the sweep chunk) cold. One persistent XLA
 compilation cache per test session, created EMPTY when the session starts and removed when it
-ends, is therefore shared by both xdist workers, by the `springwing` subprocesses the tests
+ends, is therefore shared by the xdist workers, by the `springwing` subprocesses the tests
 start (`SPRINGWING_CACHE_DIR`) and by dask workers (the package hands them the client's cache):
 a program compiled by one of them is loaded by the others. It never reads the user's
 `~/.cache`. Tests of the cache's own behaviour point `SPRINGWING_CACHE_DIR` at a private folder
@@ -104,7 +104,7 @@ def pytest_unconfigure(config):
 
 # The order in which whole files are handed to the xdist workers (`--dist loadfile` with
 # `--no-loadscope-reorder`): the files that take longest first (measured with `--durations`),
-# so that the two workers finish together instead of one running a long file alone at the end.
+# so that the workers finish together instead of one running a long file alone at the end.
 # Files not named here follow in their usual order. Speed only: every file runs either way.
 LONGEST_FIRST = [
     "test_optimise.py",
