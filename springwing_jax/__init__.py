@@ -8,7 +8,9 @@ Importing the package enables JAX's float64 mode (`jax_enable_x64`): the steady-
 reach 1e-8 relative accuracy, which float32 cannot represent.
 
 The public API follows one rule: functions take a model and return an `equinox.Module` result;
-none is jitted; each has an `equinox.filter_jit` twin named `<name>_jit`.
+none is jitted; each has an `equinox.filter_jit` twin named `<name>_jit`, which traces the numbers
+inside its model arguments, Python floats included (`_twins.py`), so a new value does not compile a
+new program.
 """
 
 import importlib.metadata

@@ -15,6 +15,7 @@ from ._maximise import search
 from ._observable import observable
 from ._point import solve_point
 from ._steady import SolverConfig
+from ._twins import jit_twin
 from .closed_forms import bennett_reduced_stiffness
 from .models import AbstractSpringWing, SeriesSpringWing
 
@@ -107,7 +108,7 @@ def optimal_stiffness(system: AbstractSpringWing, objective: str = "efficiency",
     return _optimum(at, log_grid, objective, lambda k: jnp.full_like(k, jnp.nan))
 
 
-@eqx.filter_jit
+@jit_twin
 def optimal_stiffness_jit(system, objective="efficiency", config=SolverConfig(), *,
                           bounds=(0.2, 5.0), scan_points=32):
     """`optimal_stiffness` under `equinox.filter_jit`."""
@@ -185,7 +186,7 @@ def minimum_gradient_stiffness(system: AbstractSpringWing,
     )
 
 
-@eqx.filter_jit
+@jit_twin
 def minimum_gradient_stiffness_jit(system, config=SolverConfig(), *, bounds=(0.2, 5.0),
                                    scan_points=32):
     """`minimum_gradient_stiffness` under `equinox.filter_jit`."""

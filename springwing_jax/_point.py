@@ -11,6 +11,7 @@ from ._floquet import floquet_modulus, settling_periods
 from ._observable import observable
 from ._observables import period_observables, period_timeseries
 from ._steady import SolverConfig, Status, steady_state
+from ._twins import jit_twin
 from .models import AbstractSpringWing
 
 WORK_UNIT = "(I w^2 th0^2)"
@@ -151,7 +152,7 @@ def point_timeseries(model: AbstractSpringWing,
     return jax.tree.map(lambda x: jnp.where(ss.converged, x, jnp.nan), out)
 
 
-@eqx.filter_jit
+@jit_twin
 def solve_point_jit(model, config=SolverConfig(), *, throw=False):
     """`solve_point` under `equinox.filter_jit`: compiled once per shape and configuration."""
     return solve_point(model, config, throw=throw)

@@ -18,6 +18,7 @@ from ._maximise import search
 from ._observable import observable
 from ._point import solve_point
 from ._steady import SolverConfig
+from ._twins import jit_twin
 from .closed_forms import bennett_frequency
 from .models import SeriesSpringWing
 from .physics import natural_frequency
@@ -127,7 +128,7 @@ def sampled_gains(system, frequencies, config=SolverConfig()):
     )(freqs)
 
 
-@eqx.filter_jit
+@jit_twin
 def resonance_jit(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
     """`resonance` under `equinox.filter_jit`."""
     return resonance(system, config, scan_points=scan_points, span=span)

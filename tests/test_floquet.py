@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import solve_batch
 from scipy.integrate import solve_ivp
 
 import springwing_jax as sw
@@ -17,10 +18,20 @@ from springwing_jax import dynamics as dy
 POINTS = [(1.2, 1.5, 0.1), (9.0, 1.02, 0.1)]  # (N, K_hat, gamma): low and high N
 
 
+def _models():
+    return sw.NondimensionalSeries(*(jnp.asarray(c, float) for c in zip(*POINTS)))
+
+
 @functools.cache
 def _solved():
-    models = sw.NondimensionalSeries(*(jnp.asarray(c, float) for c in zip(*POINTS)))
-    return jax.jit(jax.vmap(sw.solve_point))(models)
+    return solve_batch(_models())  # the session's shared compiled batch solve
+
+
+@functools.cache
+def _multipliers():
+    """Both multipliers of every point, `(points, 2)`, from one compiled
+    `vmap(floquet_multipliers)`."""
+    return np.stack(jax.jit(jax.vmap(dy.floquet_multipliers))(_models()), axis=-1)
 
 
 def _rhs(n, k, g, a):
@@ -38,11 +49,19 @@ def _period_map(rhs, y0, periods):
     return sol.y.T
 
 
-def _fitted_monodromy(rhs):
-    """Settle on the orbit (200 periods from rest), then follow central-difference
-    perturbations of 1e-4 along each state axis for up to 12 periods and fit `d_{k+1} = M d_k`
-    by least squares over every period whose perturbation is still above 1e-9."""
-    y_star = _period_map(rhs, [0.0, 0.0], 200)[-1]
+@functools.cache
+def _orbit(i):
+    """The scipy equation of point `i` (at the engine's forcing amplitude, which fixes the wing
+    amplitude to 1) and its state on the orbit, settled for 200 periods from rest."""
+    n, k, g = POINTS[i]
+    rhs = _rhs(n, k, g, float(_solved().forcing_amplitude[i]))
+    return rhs, _period_map(rhs, [0.0, 0.0], 200)[-1]
+
+
+def _fitted_monodromy(rhs, y_star):
+    """Follow central-difference perturbations of 1e-4 of the orbit's state `y_star` along
+    each state axis for up to 12 periods and fit `d_{k+1} = M d_k` by least squares over
+    every period whose perturbation is still above 1e-9."""
     before, after = [], []
     for axis in range(2):
         e = np.zeros(2)
@@ -55,16 +74,14 @@ def _fitted_monodromy(rhs):
         after.append(d[1:][keep])
     x, y = np.concatenate(before), np.concatenate(after)
     m_t, *_ = np.linalg.lstsq(x, y, rcond=None)
-    return m_t.T, y_star
+    return m_t.T
 
 
 @pytest.mark.parametrize("i", range(len(POINTS)))
 def test_floquet_modulus_against_perturbation_decay(i):
-    n, k, g = POINTS[i]
     r = jax.tree.map(lambda x: x[i], _solved())
     assert bool(r.converged)
-    rhs = _rhs(n, k, g, float(r.forcing_amplitude))
-    m, _ = _fitted_monodromy(rhs)
+    m = _fitted_monodromy(*_orbit(i))
     expected = np.max(np.abs(np.linalg.eigvals(m)))
     assert 0 < expected < 1
     assert abs(float(r.floquet_modulus) - expected) < 1e-4
@@ -77,17 +94,14 @@ def test_monodromy_determinant_is_liouvilles(i):
     """`det M = exp(-integral (gamma K + 2 |q'| / N) dtau)` over a period of the scipy orbit:
     the product of the multipliers, checked against the engine's."""
     n, k, g = POINTS[i]
-    r = jax.tree.map(lambda x: x[i], _solved())
-    rhs = _rhs(n, k, g, float(r.forcing_amplitude))
-    y_star = _period_map(rhs, [0.0, 0.0], 200)[-1]
+    rhs, y_star = _orbit(i)
     sol = solve_ivp(rhs, (0.0, 2 * np.pi), y_star, method="DOP853", rtol=1e-13, atol=1e-14,
                     dense_output=True)
     tau = np.linspace(0, 2 * np.pi, 20001)
     from scipy.integrate import simpson
 
     integral = simpson(g * k + 2 * np.abs(sol.sol(tau)[1]) / n, x=tau)
-    model = sw.NondimensionalSeries(*(jnp.asarray(c, float) for c in POINTS[i]))
-    m1, m2 = (complex(x) for x in dy.floquet_multipliers(model))
+    m1, m2 = (complex(x) for x in _multipliers()[i])
     np.testing.assert_allclose(abs(m1 * m2), np.exp(-integral), rtol=1e-6)
 
 

@@ -35,10 +35,20 @@ def test_version_and_api():
 
 
 def test_jit_twins_follow_the_naming_rule():
-    # Every public `<name>_jit` is the jitted twin of a public, un-jitted `<name>`.
-    for name in dir(sw):
-        if name.endswith("_jit"):
-            assert hasattr(sw, name.removesuffix("_jit")), name
+    # Every public `<name>_jit` is the jitted twin of a public, un-jitted `<name>`, made by
+    # `jit_twin` (all twins share its wrapper's code; test_transforms.py tests what it does).
+    import springwing_jax.experiment
+    from springwing_jax._twins import jit_twin
+
+    code = jit_twin(lambda: None).__code__
+    found = 0
+    for mod in (sw, sw.dynamics, springwing_jax.experiment):
+        for name in dir(mod):
+            if name.endswith("_jit") and not name.startswith("_"):
+                assert hasattr(mod, name.removesuffix("_jit")), name
+                assert getattr(mod, name).__code__ is code, f"{mod.__name__}.{name}"
+                found += 1
+    assert found >= 7
 
 
 def test_one_packaged_quickstart_and_every_shipped_sweep_parses():

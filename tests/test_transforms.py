@@ -23,21 +23,33 @@ def _series(values):
                                   for k, v in zip(SERIES_FIELDS, values)})
 
 
-_TRACES = []
+def _traces():
+    """The number of `jit` traces this process has made so far (JAX's monitoring events)."""
+    return _TRACE_EVENTS[0]
 
 
-@jax.jit
-def _point(model):
-    _TRACES.append(None)  # runs only while tracing: counts compilations
-    return sw.solve_point(model)
+_TRACE_EVENTS = [0]
+
+
+def _count_trace(name, seconds, **_):
+    if name == "/jax/core/compile/jaxpr_trace_duration":
+        _TRACE_EVENTS[0] += 1
+
+
+jax.monitoring.register_event_duration_secs_listener(_count_trace)
 
 
 def _random_series(n, seed):
     return random_dimensional(np.random.default_rng(seed), n, series=True)
 
 
+def _python_floats(fields, i):
+    return sw.SeriesSpringWing(**{k: float(fields[k][i]) for k in SERIES_FIELDS})
+
+
 def test_vmap_equals_loop():
-    """`vmap(solve_point)` over 100 points equals a Python loop of the jitted point solve.
+    """`vmap(solve_point)` over 100 points equals a Python loop of `solve_point_jit` on models
+    of Python floats (one compilation for the loop: `test_jit_does_not_recompile_for_new_values`).
 
     To round-off: batched and unbatched code are fused differently by XLA, so they agree to
     ~1e-15, not bitwise. (`energy_residual` is a difference of works and so carries their
@@ -47,20 +59,56 @@ def test_vmap_equals_loop():
     batch = solve_batch(batched(sw.SeriesSpringWing, **fields))
     assert np.all(batch.converged)
     for i in range(100):
-        single = _point(_series([fields[k][i] for k in SERIES_FIELDS]))
+        single = sw.solve_point_jit(_python_floats(fields, i))
         expected = jax.tree.map(lambda x: x[i], batch)
         assert tree_allclose(single, expected, rtol=1e-12), f"point {i}"
 
 
 def test_jit_does_not_recompile_for_new_values():
+    """A new model of Python floats (or of Python ints) reuses `solve_point_jit`'s compiled
+    program: `filter_jit` alone would hold its numbers static and compile once per value."""
     fields = _random_series(5, seed=2)
-    _point(_series([fields[k][0] for k in SERIES_FIELDS]))
-    traces, cache = len(_TRACES), _point._cache_size()
+    sw.solve_point_jit(_python_floats(fields, 0))
+    traces = _traces()
+    gains = []
     for i in range(1, 5):
-        r = _point(_series([fields[k][i] for k in SERIES_FIELDS]))
+        r = sw.solve_point_jit(_python_floats(fields, i))
         assert bool(r.converged)
-    assert len(_TRACES) == traces
-    assert _point._cache_size() == cache
+        gains.append(float(r.gain))
+    whole = sw.SeriesSpringWing(inertia=1, stiffness=40, drag=1, loss=0, motor_amplitude=1,
+                                frequency=1)
+    assert bool(sw.solve_point_jit(whole).converged)
+    assert _traces() == traces
+    assert len(set(gains)) == 4  # each call solved its own point
+
+
+def test_jit_twin_traces_module_numbers_only():
+    """`jit_twin` traces the Python numbers inside `equinox.Module` arguments; it leaves their
+    static fields, their booleans and bare Python numbers static (checked when traced)."""
+    import equinox as eqx
+
+    from springwing_jax._twins import jit_twin
+
+    class Box(eqx.Module):
+        x: object
+        flag: object
+        scale: float = eqx.field(static=True, default=2.0)
+
+    seen = []
+
+    @jit_twin
+    def f(box, offset):
+        seen.append((type(box.x), type(box.flag), type(box.scale), type(offset)))
+        return box.x * box.scale + offset + (1.0 if box.flag else 0.0)
+
+    assert float(f(Box(1.5, True), 0.25)) == 4.25
+    assert float(f(Box(2, True), 0.25)) == 5.25  # an int is traced too, as float64
+    assert len(seen) == 1
+    assert seen[0][0] is not float and seen[0][1:] == (bool, float, float)
+    assert float(f(Box(1.5, False), 0.25)) == 3.25  # a bool is static: traced again
+    assert float(f(Box(1.5, False), 0.5)) == 3.5  # so is a bare number
+    assert len(seen) == 3
+    assert f.__doc__ is None and f.__name__ == "f"
 
 
 # ------------------------------------------------------------------------------ failed points

@@ -23,6 +23,7 @@ import numpy as np
 from .._observable import observable
 from .._steady import SolverConfig
 from .._tracing import anchor, carried_like
+from .._twins import jit_twin
 from ._plant import Flow, plant_of
 from ._simulate import steady_start
 
@@ -219,7 +220,7 @@ def flow_steady_state(model, flow, *, iterations=8, config=SolverConfig()):
     return FlowSteadyState(**values, residual=res[0], iterations=k, converged=ok)
 
 
-@eqx.filter_jit
+@jit_twin
 def flow_steady_state_jit(model, flow, *, iterations=8, config=SolverConfig()):
     """`flow_steady_state` under `equinox.filter_jit`."""
     return flow_steady_state(model, flow, iterations=iterations, config=config)

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._twins import jit_twin
 from ._drives import AbstractDrive, as_drive
 from ._plant import (
     ANGLE,
@@ -290,7 +291,7 @@ def _outputs(plant, drive, taus, ys, stats, ok):
     )
 
 
-@eqx.filter_jit
+@jit_twin
 def transient_jit(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
                   solver_config=None, t0=0.0, flow=None):
     """`transient` under `equinox.filter_jit`."""
@@ -398,7 +399,7 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
     )
 
 
-@eqx.filter_jit
+@jit_twin
 def _batched(model, ts, drive, initial, config, solver_config, flow):
     return jax.vmap(lambda m, d: transient(m, ts, drive=d, initial=initial, config=config,
                                            solver_config=solver_config, flow=flow))(model, drive)

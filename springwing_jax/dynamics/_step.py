@@ -26,6 +26,7 @@ from .._integrate import integrate, tableau_from_diffrax
 from .._observable import observable
 from .._point import WORK_UNIT
 from .._steady import SolverConfig, Status, steady_state
+from .._twins import jit_twin
 from ..models import ParallelSpringWing, SeriesSpringWing
 from ._drives import AmplitudeStep
 from ._plant import plant_of
@@ -309,7 +310,7 @@ def _response(pair, periods, transient_config, config):
     )
 
 
-@eqx.filter_jit
+@jit_twin
 def step_response_jit(model, new_amplitude=None, *, amplitude_ratio=None, periods=40,
                       config=SolverConfig(), transient_config=STEP_TRANSIENT):
     """`step_response` under `equinox.filter_jit`."""
@@ -381,7 +382,7 @@ def resonant_step_response(system, *, amplitude_ratio, periods=40, config=Solver
                                 weis_fogh=n)
 
 
-@eqx.filter_jit
+@jit_twin
 def resonant_step_response_jit(system, *, amplitude_ratio, periods=40, config=SolverConfig(),
                                transient_config=STEP_TRANSIENT):
     """`resonant_step_response` under `equinox.filter_jit`."""

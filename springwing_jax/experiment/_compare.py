@@ -27,6 +27,7 @@ from scipy import interpolate
 
 from .._resonance import polyfit_resonance, resonance
 from .._steady import SolverConfig
+from .._twins import jit_twin
 from ..models import SeriesSpringWing
 from ._dataset import RIG_FIELDS
 
@@ -121,7 +122,7 @@ def _check(ds, which):
                            "one value of each first")
 
 
-@eqx.filter_jit
+@jit_twin
 def _resonances(system, config):
     return jax.vmap(lambda s: resonance(s, config))(system)
 
