@@ -18,6 +18,7 @@ from ._steady import SolverConfig
 from ._twins import jit_twin
 from .closed_forms import bennett_reduced_stiffness
 from .models import AbstractSpringWing, SeriesSpringWing
+from .models._base import require_point
 
 OBJECTIVES = ("gain", "efficiency")
 
@@ -164,6 +165,7 @@ def minimum_gradient_stiffness(system: AbstractSpringWing,
     **Returns:** a `MinimumGradient`.
     """
     _check_nondimensional(system, "minimum_gradient_stiffness")
+    require_point(system)
 
     def negative_norm(log_k):
         def eta(x):

@@ -21,6 +21,7 @@ from ._steady import SolverConfig
 from ._twins import jit_twin
 from .closed_forms import bennett_frequency
 from .models import SeriesSpringWing
+from .models._base import require_point
 from .physics import natural_frequency
 
 PAPER_FREQUENCIES = np.round(np.arange(0.5, 4.0 + 1e-9, 0.2), 10)
@@ -69,6 +70,7 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
     if not isinstance(system, SeriesSpringWing):
         raise TypeError(f"resonance: system must be a SeriesSpringWing (a dimensional series "
                         f"system), got {type(system).__name__}")
+    require_point(system)
     f_n = natural_frequency(system.stiffness, system.inertia)
 
     def gain(f):

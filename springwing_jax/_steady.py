@@ -35,6 +35,7 @@ import numpy as np
 from ._canonical import ANGLE, VELOCITY, CanonicalOscillator
 from ._flow import first_harmonic, half_period
 from ._tracing import anchor, carried_like
+from .models._base import require_point
 
 
 class Status(eqx.Enumeration):
@@ -307,4 +308,5 @@ def steady_state(model, config=SolverConfig()):
       `NondimensionalParallel` of scalars.
     - `config`: a `SolverConfig`.
     """
+    require_point(model)
     return solve_canonical(model.canonical(), config, solve_drive=model.solve_drive)

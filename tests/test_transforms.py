@@ -195,6 +195,37 @@ def test_invalid_parameters_raise(cls, good, field, value):
         cls(**{k: jnp.asarray(v) for k, v in batch.items()})
 
 
+_ARRAY_SERIES = sw.SeriesSpringWing(**{k: jnp.full(2, v) for k, v in GOOD_SERIES.items()})
+_ARRAY_NONDIMENSIONAL = sw.NondimensionalSeries(jnp.full(2, 3.0), jnp.full(2, 1.0),
+                                                jnp.full(2, 0.1))
+
+
+@pytest.mark.parametrize("name, call", [
+    ("solve_point", lambda: sw.solve_point(_ARRAY_NONDIMENSIONAL)),
+    ("solve_point_jit", lambda: sw.solve_point_jit(_ARRAY_SERIES)),
+    ("point_timeseries", lambda: sw.point_timeseries(_ARRAY_SERIES)),
+    ("floquet_multipliers", lambda: sw.dynamics.floquet_multipliers(_ARRAY_NONDIMENSIONAL)),
+    ("resonance", lambda: sw.resonance(_ARRAY_SERIES)),
+    ("optimal_stiffness", lambda: sw.optimal_stiffness(_ARRAY_NONDIMENSIONAL)),
+    ("minimum_gradient_stiffness", lambda: sw.minimum_gradient_stiffness(_ARRAY_NONDIMENSIONAL)),
+    ("efficiency_gradient", lambda: sw.efficiency_gradient(_ARRAY_NONDIMENSIONAL)),
+    ("transient", lambda: sw.dynamics.transient(_ARRAY_SERIES, jnp.linspace(0.0, 1.0, 3))),
+    ("step_response", lambda: sw.dynamics.step_response(_ARRAY_SERIES, amplitude_ratio=1.2)),
+    ("resonant_step_response",
+     lambda: sw.dynamics.resonant_step_response(_ARRAY_SERIES, amplitude_ratio=1.2)),
+    ("flow_steady_state", lambda: sw.dynamics.flow_steady_state(
+        _ARRAY_SERIES, sw.dynamics.Flow(speed=0.1, radius=0.1))),
+])
+def test_a_model_of_arrays_is_refused_with_its_field_named(name, call):
+    """An analysis takes one operating point: a model of arrays gets a `ParameterError`
+    naming its first field and pointing to `jax.vmap`, before any solve (it used to fail deep
+    in the solver with a broadcasting error)."""
+    # (Raised while tracing, JAX appends a note on its traceback filtering to the message.)
+    pattern = r"^(inertia|weis_fogh) has shape \(2,\): .*with jax\.vmap"
+    with pytest.raises(ValueError, match=pattern):
+        call()
+
+
 def test_valid_edge_values_accepted():
     """Zero drag and zero loss are allowed (they are the linear and undamped limits)."""
     sw.SeriesSpringWing(**{**GOOD_SERIES, "drag": 0.0, "loss": 0.0})

@@ -17,6 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ..models._base import _KEY as _PARAMETER_KEY
+from ..models._base import require_point
 
 # Layout of the transient state (an array): dynamics, then integrals used by the observables.
 # (No rectified motor work: `max(P, 0)` has a kink at every sign change of the power, which
@@ -155,6 +156,7 @@ class Flow(eqx.Module):
 def plant_of(model, drive_value, flow=None):
     """The `Plant` of a model; `drive_value` its canonical drive (1 for dimensional models, the
     solved forcing amplitude for non-dimensional ones); `flow` an optional `Flow`."""
+    require_point(model)
     osc = model.canonical()
     if flow is not None and not model.dimensional:
         raise ValueError("flow: an external flow needs a dimensional model (the flow ratio "

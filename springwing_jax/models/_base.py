@@ -59,6 +59,21 @@ def check_field(name, value, *, positive=False, nonnegative=False):
         raise ParameterError(name, f"must be non-negative, got {_show(arr, ~(arr >= 0))}")
 
 
+def require_point(model):
+    """Raise a `ParameterError` naming the first parameter of `model` that is not a scalar.
+
+    The analyses solve one operating point; a batch of models is solved by mapping them over
+    it (`jax.vmap`, inside which every field is a scalar again). Without this check a model of
+    arrays failed deep in the solver with a broadcasting error that named no field.
+    """
+    for name in parameters(model):
+        shape = jnp.shape(getattr(model, name))
+        if shape != ():
+            raise ParameterError(name, f"has shape {shape}: an analysis takes one operating "
+                                       f"point (scalar fields); map it over a batch of models "
+                                       f"with jax.vmap")
+
+
 def _show(arr, bad):
     return repr(float(arr)) if arr.ndim == 0 else repr(float(arr[bad].ravel()[0]))
 
