@@ -247,6 +247,40 @@ def test_damaged_chunk_is_recomputed(tmp_path, monkeypatch, capsys, big_file, bi
     assert_same_results(open_results(out), big_reference)
 
 
+def test_writer_stores_nothing_after_its_first_fault():
+    """The writer thread drops every chunk queued after a fault, also once the caller has taken
+    (and raised) that fault: the durable chunks are exactly those before it, the rest are
+    recomputed on `--resume`. (The fault used to be cleared when it was raised, and a chunk
+    queued behind the failed one was then stored: a race `test_sweep.py`'s
+    `test_resume_of_a_different_sweep_refused` lost once in a fresh-clone CI run.)"""
+    from springwing_jax.sweep._run import _Writer
+
+    class Store:
+        written = []
+
+        def write_chunk(self, index, results):
+            if index == 1:
+                raise RuntimeError("chunk 1 cannot be stored")
+            self.written.append(index)
+
+    class Quiet:
+        def update(self, n):
+            pass
+
+    results = {"x": np.zeros(4)}
+    writer = _Writer(Store(), Quiet())
+    writer(0, results)
+    writer(1, results)
+    deadline = time.monotonic() + 30
+    while writer.error is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    with pytest.raises(RuntimeError, match="chunk 1"):
+        writer._raise()  # what the sweep's next call does: the fault is taken
+    writer.queue.put((2, results))  # a chunk that was queued behind the failed one
+    writer.close()
+    assert Store.written == [0]
+
+
 def test_torn_marker_is_not_done(tmp_path, monkeypatch, big_file, big_reference):
     """A marker cut short (power lost while it was written) counts as not done."""
     spec = load_sweep(big_file)

@@ -85,7 +85,8 @@ class _Writer:
     def __init__(self, store, progress, final=None, done=()):
         self.store, self.progress, self.final = store, progress, final
         self.queue = queue.Queue(maxsize=2)
-        self.error = None
+        self.error = None  # the fault not yet raised in the caller
+        self.failed = False  # set at the first fault, never cleared: nothing is stored after it
         self.first_written = None
         self.thread = threading.Thread(target=self._loop, args=(done,), name="springwing-writer",
                                        daemon=True)
@@ -96,9 +97,11 @@ class _Writer:
             if self.final is not None:
                 self.final.start(done)
         except BaseException as err:  # noqa: BLE001 - handed to the caller
-            self.error = err
+            self._fail(err)
         while (item := self.queue.get()) is not None:
-            if self.error is not None:
+            # After a fault the queued chunks are dropped, even once the caller has taken the
+            # fault (`_raise` clears `error`): they are recomputed on --resume.
+            if self.failed:
                 continue
             index, results = item
             try:
@@ -106,15 +109,19 @@ class _Writer:
                 if self.final is not None:
                     self.final.chunk_done(index)
             except OSError as err:
-                self.error = err if isinstance(err, StoreFault) else fault(
-                    err, "write", self.final.path if self.final else self.store.path)
+                self._fail(err if isinstance(err, StoreFault) else fault(
+                    err, "write", self.final.path if self.final else self.store.path))
                 continue
             except BaseException as err:  # noqa: BLE001 - handed to the caller
-                self.error = err
+                self._fail(err)
                 continue
             if self.first_written is None:
                 self.first_written = time.perf_counter()
             self.progress.update(len(next(iter(results.values()))))
+
+    def _fail(self, err):
+        self.failed = True
+        self.error = err
 
     def _raise(self):
         if self.error is not None:
