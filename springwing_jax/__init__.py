@@ -22,6 +22,7 @@ jax.config.update("jax_enable_x64", True)
 from . import closed_forms as closed_forms  # noqa: E402
 from . import dynamics as dynamics  # noqa: E402
 from . import physics as physics  # noqa: E402
+from ._integrate import compiler_options as compiler_options  # noqa: E402
 from ._observable import Observable as Observable  # noqa: E402
 from ._observable import observables as observables  # noqa: E402
 from ._optimise import MinimumGradient as MinimumGradient  # noqa: E402

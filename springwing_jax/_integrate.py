@@ -37,7 +37,10 @@ _CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
 
 def compiler_options(backend=None):
     """Compile options for a `jax.jit` of the engine on `backend` (default: JAX's default
-    backend): `jax.jit(fn, compiler_options=compiler_options())`. Empty except on a CPU.
+    backend): `jax.jit(jax.vmap(sw.solve_point), compiler_options=sw.compiler_options())`.
+    Empty except on a CPU, where they ask XLA for 512-bit vectors: about 1.6x faster solves of
+    a batch (`python -m benchmarks.chunk_options`), bitwise the same results
+    (`tests/test_transforms.py`).
 
     A compile option is per executable: it applies to the `jax.jit` that is given it, and a
     solve traced inside a caller's own `jax.jit` runs with the caller's options.

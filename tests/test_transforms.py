@@ -82,6 +82,25 @@ def test_jit_does_not_recompile_for_new_values():
     assert len(set(gains)) == 4  # each call solved its own point
 
 
+@pytest.mark.slow
+def test_compiler_options_change_no_bit():
+    """`jax.jit(jax.vmap(solve_point), compiler_options=sw.compiler_options())` (on a CPU
+    512-bit vectors, about 1.6x faster) gives bitwise the results of JAX's default compilation,
+    on 256 random dimensional series points (the README promises exactly this)."""
+    from helpers import BATCH
+
+    fields = _random_series(BATCH, seed=7)
+    model = batched(sw.SeriesSpringWing, **fields)
+    plain = solve_batch(model)  # the session's default-compiled batch solve
+    tuned = jax.jit(jax.vmap(sw.solve_point), compiler_options=sw.compiler_options())(model)
+    assert np.all(plain.converged)
+    leaves, tuned_leaves = jax.tree.leaves(plain), jax.tree.leaves(tuned)
+    assert len(leaves) == len(tuned_leaves) > 10
+    for a, b in zip(leaves, tuned_leaves):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+
+
 def test_jit_twin_traces_module_numbers_only():
     """`jit_twin` traces the Python numbers inside `equinox.Module` arguments; it leaves their
     static fields, their booleans and bare Python numbers static (checked when traced)."""
