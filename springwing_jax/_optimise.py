@@ -112,7 +112,8 @@ def optimal_stiffness(system: AbstractSpringWing, objective: str = "efficiency",
 @jit_twin
 def optimal_stiffness_jit(system, objective="efficiency", config=SolverConfig(), *,
                           bounds=(0.2, 5.0), scan_points=32):
-    """`optimal_stiffness` under `equinox.filter_jit`."""
+    """`optimal_stiffness`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return optimal_stiffness(system, objective, config, bounds=bounds, scan_points=scan_points)
 
 
@@ -191,5 +192,6 @@ def minimum_gradient_stiffness(system: AbstractSpringWing,
 @jit_twin
 def minimum_gradient_stiffness_jit(system, config=SolverConfig(), *, bounds=(0.2, 5.0),
                                    scan_points=32):
-    """`minimum_gradient_stiffness` under `equinox.filter_jit`."""
+    """`minimum_gradient_stiffness`, compiled by `jit_twin` (`equinox.filter_jit`; the Python
+    numbers in its models traced)."""
     return minimum_gradient_stiffness(system, config, bounds=bounds, scan_points=scan_points)

@@ -154,5 +154,6 @@ def point_timeseries(model: AbstractSpringWing,
 
 @jit_twin
 def solve_point_jit(model, config=SolverConfig(), *, throw=False):
-    """`solve_point` under `equinox.filter_jit`: compiled once per shape and configuration."""
+    """`solve_point` compiled by `jit_twin` (`equinox.filter_jit`, the model's Python numbers
+    traced): once per model class, shape and configuration."""
     return solve_point(model, config, throw=throw)

@@ -132,5 +132,6 @@ def sampled_gains(system, frequencies, config=SolverConfig()):
 
 @jit_twin
 def resonance_jit(system, config=SolverConfig(), *, scan_points=48, span=(0.1, 4.0)):
-    """`resonance` under `equinox.filter_jit`."""
+    """`resonance`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return resonance(system, config, scan_points=scan_points, span=span)

@@ -222,5 +222,6 @@ def flow_steady_state(model, flow, *, iterations=8, config=SolverConfig()):
 
 @jit_twin
 def flow_steady_state_jit(model, flow, *, iterations=8, config=SolverConfig()):
-    """`flow_steady_state` under `equinox.filter_jit`."""
+    """`flow_steady_state`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return flow_steady_state(model, flow, iterations=iterations, config=config)

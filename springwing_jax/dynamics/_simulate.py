@@ -294,7 +294,8 @@ def _outputs(plant, drive, taus, ys, stats, ok):
 @jit_twin
 def transient_jit(model, ts, *, drive=None, initial="rest", config=TransientConfig(),
                   solver_config=None, t0=0.0, flow=None):
-    """`transient` under `equinox.filter_jit`."""
+    """`transient`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return transient(model, ts, drive=drive, initial=initial, config=config,
                      solver_config=solver_config, t0=t0, flow=flow)
 

@@ -313,7 +313,8 @@ def _response(pair, periods, transient_config, config):
 @jit_twin
 def step_response_jit(model, new_amplitude=None, *, amplitude_ratio=None, periods=40,
                       config=SolverConfig(), transient_config=STEP_TRANSIENT):
-    """`step_response` under `equinox.filter_jit`."""
+    """`step_response`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return step_response(model, new_amplitude, amplitude_ratio=amplitude_ratio, periods=periods,
                          config=config, transient_config=transient_config)
 
@@ -385,6 +386,7 @@ def resonant_step_response(system, *, amplitude_ratio, periods=40, config=Solver
 @jit_twin
 def resonant_step_response_jit(system, *, amplitude_ratio, periods=40, config=SolverConfig(),
                                transient_config=STEP_TRANSIENT):
-    """`resonant_step_response` under `equinox.filter_jit`."""
+    """`resonant_step_response`, compiled by `jit_twin` (`equinox.filter_jit`; the Python numbers
+    in its models traced)."""
     return resonant_step_response(system, amplitude_ratio=amplitude_ratio, periods=periods,
                                   config=config, transient_config=transient_config)
