@@ -23,20 +23,11 @@ def _series(values):
                                   for k, v in zip(SERIES_FIELDS, values)})
 
 
-def _traces():
-    """The number of `jit` traces this process has made so far (JAX's monitoring events)."""
-    return _TRACE_EVENTS[0]
-
-
-_TRACE_EVENTS = [0]
-
-
-def _count_trace(name, seconds, **_):
-    if name == "/jax/core/compile/jaxpr_trace_duration":
-        _TRACE_EVENTS[0] += 1
-
-
-jax.monitoring.register_event_duration_secs_listener(_count_trace)
+# Every `jit` trace this process makes (JAX's monitoring events), for the recompilation tests.
+_TRACES = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda name, seconds, **_: _TRACES.append(name)
+    if name == "/jax/core/compile/jaxpr_trace_duration" else None)
 
 
 def _random_series(n, seed):
@@ -69,7 +60,7 @@ def test_jit_does_not_recompile_for_new_values():
     program: `filter_jit` alone would hold its numbers static and compile once per value."""
     fields = _random_series(5, seed=2)
     sw.solve_point_jit(_python_floats(fields, 0))
-    traces = _traces()
+    traces = len(_TRACES)
     gains = []
     for i in range(1, 5):
         r = sw.solve_point_jit(_python_floats(fields, i))
@@ -78,7 +69,7 @@ def test_jit_does_not_recompile_for_new_values():
     whole = sw.SeriesSpringWing(inertia=1, stiffness=40, drag=1, loss=0, motor_amplitude=1,
                                 frequency=1)
     assert bool(sw.solve_point_jit(whole).converged)
-    assert _traces() == traces
+    assert len(_TRACES) == traces
     assert len(set(gains)) == 4  # each call solved its own point
 
 
