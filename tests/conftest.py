@@ -165,16 +165,29 @@ def pytest_collection_modifyitems(config, items):
 
 # `SPRINGWING_TEST_COMPILE_REPORT=FILE pytest ...`: one JSON line per test with the seconds this
 # process spent tracing, lowering and compiling during it (JAX's monitoring events; programs
-# compiled in subprocesses are not counted). A tool for keeping the suite fast; off by default.
+# compiled in subprocesses are not counted), the process (`pid`) and the persistent-cache keys
+# it missed and so compiled (`missed`, from JAX's debug log): a key missed by two processes was
+# compiled twice. A tool for keeping the suite fast; off by default.
 _COMPILE_REPORT = os.environ.get("SPRINGWING_TEST_COMPILE_REPORT")
 if _COMPILE_REPORT:
     import json
+    import logging
     import time
 
     import jax.monitoring
     import pytest
 
     _SPENT = {}
+    _MISSED = []
+
+    class _Misses(logging.Handler):
+        def emit(self, record):
+            if record.getMessage().startswith("PERSISTENT COMPILATION CACHE MISS"):
+                _MISSED.append(str(record.args[-1]))  # (module name, cache key)
+
+    _compiler_log = logging.getLogger("jax._src.compiler")
+    _compiler_log.setLevel(logging.DEBUG)
+    _compiler_log.addHandler(_Misses())
     _EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace",
                "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
                "/jax/core/compile/backend_compile_duration": "compile"}
@@ -190,8 +203,10 @@ if _COMPILE_REPORT:
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_protocol(item, nextitem):
         _SPENT.clear()
+        _MISSED.clear()
         start = time.perf_counter()
         yield
-        row = dict(test=item.nodeid, wall=time.perf_counter() - start, **_SPENT)
+        row = dict(test=item.nodeid, wall=time.perf_counter() - start, **_SPENT,
+                   pid=os.getpid(), missed=list(_MISSED))
         with open(_COMPILE_REPORT, "a") as f:
             f.write(json.dumps(row) + "\n")
