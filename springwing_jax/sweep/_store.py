@@ -18,9 +18,13 @@ included) keeps every marked chunk; `--resume` recomputes the unmarked ones and 
 longer matches its marker's checksums (a torn or truncated file). The final N-D Dataset is
 written block by block, never assembled in memory: a Zarr output while the sweep runs (each
 block as soon as its chunks are stored, made only from chunk data that matches its markers, read
-back and compared bit for bit, fsynced); a netCDF output when every chunk is done (then read
-back whole and checked against the markers). It is renamed to `OUT` in one step, and the work
-store removed. The output therefore appears whole and checked, or not at all.
+back and compared bit for bit); a netCDF output when every chunk is done (then read back whole
+and checked against the markers). Either is fsynced whole (every file and folder) and renamed to
+`OUT` in one step, and the work store removed. The output therefore appears whole, checked and
+durable, or not at all. The blocks of a Zarr output are not fsynced one by one while the sweep
+runs: `--resume` rebuilds `final.zarr` from the marked chunks, so nothing rests on them until the
+rename, and one fsync of the whole store at the end costs less than one per block (the journal
+commits them together) and takes nothing from the solver while it runs.
 
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
@@ -49,9 +53,10 @@ from ._layout import attributes
 
 SUFFIXES = (".zarr", ".nc")
 FINAL_BLOCK = 2**18  # elements per block of the final arrays (2 MiB of float64)
-# Every block costs the writer thread a Zarr write, a read-back and its fsyncs, in the same
-# process and on the same 2 cores as the solve: with 256 KiB blocks the final store took about
-# 28% of a 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.sweep_writes`).
+# Every block costs the writer thread a Zarr write and a read-back, in the same process and on
+# the same 2 cores as the solve: with 256 KiB blocks the final store took about 28% of a
+# 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.sweep_writes`, measured
+# when each block was also fsynced as it was written).
 
 
 class StoreError(ValueError):
@@ -146,8 +151,9 @@ def lock_holder(partial):
     return None
 
 
-def fsync_dir(path):
-    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+def fsync_dir(path, *, folder=True):
+    """fsync a folder (its entries), or with `folder=False` a file."""
+    fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if folder else 0))
     try:
         os.fsync(fd)
     finally:
@@ -561,19 +567,30 @@ class _Rechunked:
         return np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
 
 
-def _fsync_tree(path):
+def fsync_tree(path):
+    """fsync a file, or every file and folder under a folder, the folder itself included.
+
+    The fsyncs run on a few threads at once, so the filesystem's journal commits them together
+    instead of one after another (the final Zarr store has a file per block and per variable).
+    """
     path = Path(path)
     if path.is_file():
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        fsync_dir(path, folder=False)
         return
+    todo = []
     for root, _, files in os.walk(path):
-        for name in files:
-            _fsync_tree(Path(root) / name)
-        fsync_dir(root)
+        todo += [(os.path.join(root, name), False) for name in files]
+        todo.append((root, True))
+    if len(todo) < 4:
+        for name, folder in todo:
+            fsync_dir(name, folder=folder)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=min(16, len(todo)),
+                            thread_name_prefix="springwing-fsync") as pool:
+        for _ in pool.map(lambda item: fsync_dir(item[0], folder=item[1]), todo):
+            pass  # re-raises the first OSError
 
 
 def _same_bits(a, b):
@@ -589,6 +606,7 @@ class FinalZarr:
     written as soon as every sweep chunk it covers is stored, read back and compared bit for bit
     with the stored chunks (whose checksums the markers hold). Only one block of one variable is
     in memory at a time. Runs on the writer thread, so the disk work overlaps the solving.
+    Nothing is fsynced until `finish` (see the module docstring: `start` rebuilds it all).
     """
 
     def __init__(self, store, out):
@@ -615,7 +633,6 @@ class FinalZarr:
         remove(self.path)
         self.group = write_layout(self.path, self.store.spec, self.store.variables,
                                   self.chunks)
-        _fsync_tree(self.path)  # the layout and the coordinates
         self.chunk_done(*done)
 
     def _covered(self, start, stop):
@@ -652,33 +669,17 @@ class FinalZarr:
         for name, parts in pieces.items():
             values = np.concatenate(parts).reshape(shape)
             array = self.group[name]
-            key = [str(x.start // self.chunks[d]) for d, x in enumerate(sl)]
-            path = self.path / name / "c" / Path(*key) if key else self.path / name / "c"
-            folders = []  # the folders from the block file's up to the variable's
-            for folder in path.parents:
-                folders.append(folder)
-                if folder == self.path / name:
-                    break
-            existed = {f for f in folders if f.is_dir()}
             array[sl] = values
             if not _same_bits(array[sl], values):
                 raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
                                             f"{start}:{stop} differs from its stored chunks")
-            # Durable now, in the background: the block file, its folder (a new entry), and
-            # each folder above a folder this write created. A folder that existed already
-            # was made durable, with its entry in its parent, by an earlier block. (Zarr
-            # writes no file for a block that is all fill value: nothing to sync then.)
-            if path.exists():
-                _fsync_tree(path)
-            for child, folder in zip([path, *folders], folders):
-                if folder.is_dir() and (child is path or child not in existed):
-                    fsync_dir(folder)
 
     def finish(self):
         """Check that every block is written, make the store durable and rename it to OUT."""
         if self.pending:
             raise StoreFault(errno.EIO, f"cannot finish {self.path}: {len(self.pending)} "
                                         "blocks are missing")
+        fsync_tree(self.path)
         remove(self.out)
         os.rename(self.path, self.out)
         fsync_dir(self.out.parent)
@@ -704,7 +705,7 @@ def finalize(store, out, final=None):
         with dask.config.set(scheduler="synchronous"):
             write_dataset(ds, tmp, zarr_store=out.suffix == ".zarr")
         _check_final(store, tmp)
-        _fsync_tree(tmp)
+        fsync_tree(tmp)
         remove(out)
         os.rename(tmp, out)
         fsync_dir(out.parent)
