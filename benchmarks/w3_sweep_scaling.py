@@ -36,7 +36,10 @@ The start-up has a floor no sweep code can remove: a fresh interpreter importing
 (`python -c "import jax"`, timed in the same run, median of 3). Even with every other second
 of start-up gone and the chunks running at the in-process rate, a sweep of `n` points cannot
 beat `(n / rate) / (n / rate + floor)` of the in-process rate; each 1e6-point target line
-reports that bound next to the ratio measured.
+reports that bound next to the ratio measured. It reports a second, tighter one from the load
+floor: a fresh interpreter that imports JAX and runs the sweep's exported chunk program once
+from the warm persistent cache, with no package, sweep file or store (`load_floor`, median of
+3). Any process that computes a chunk without compiling it pays that much first.
 """
 
 import json
@@ -219,6 +222,52 @@ def import_floor(repeats=3):
     return statistics.median(times)
 
 
+# A fresh process that only imports JAX and runs the sweep's exported chunk program once, from
+# the warm persistent cache: no package, no sweep file, no store. Prints nothing; timed outside.
+_LOAD_FLOOR = textwrap.dedent("""
+    import json, sys
+    import jax
+    import numpy as np
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_compilation_cache_dir", sys.argv[1])
+    exported = jax.export.deserialize(open(sys.argv[2], "rb").read())
+    values = dict(np.load(sys.argv[4]))
+    jax.block_until_ready(jax.jit(exported.call, compiler_options=json.loads(sys.argv[3]))(values))
+""")
+
+
+def load_floor(text, cache, work, repeats=3):
+    """Median wall seconds of a fresh process that imports JAX and runs the sweep's chunk
+    program once from the warm persistent cache (`_LOAD_FLOOR`): the start-up of any process
+    that computes a chunk, before any sweep code. None if the cache holds no exported chunk
+    program for this sweep."""
+    import numpy as np
+    from springwing_jax import compiler_options
+    from springwing_jax.sweep import _chunks, parse_sweep
+
+    spec = parse_sweep(tomllib.loads(text))
+    values = _chunks.chunk_values(spec, 0, spec.chunk_size)[0]
+    found = None
+    for path in sorted(Path(cache).glob("sweep-chunk-*.jaxexport")):
+        exported = jax.export.deserialize(path.read_bytes())
+        (args, kwargs) = jax.tree.unflatten(exported.in_tree, exported.in_avals)
+        if not kwargs and len(args) == 1 and set(args[0]) == set(values) and all(
+                a.shape == (spec.chunk_size,) for a in args[0].values()):
+            found = path
+    if found is None:
+        return None
+    inputs = Path(work) / "floor_values.npz"
+    np.savez(inputs, **values)
+    cmd = [sys.executable, "-c", _LOAD_FLOOR, str(cache), str(found),
+           json.dumps(compiler_options()), str(inputs)]
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def in_process_rate(text, repeats):
     """Warm points/s of the sweep's chunk function (`jit(vmap(solve_point))`) in this process,
     on chunks spread evenly over the same grid (the first chunks alone are one corner of it: the
@@ -328,11 +377,17 @@ def run(ctx):
             if r["points"] == 1_000_000:
                 ideal = r["points"] / r["in_process_points_per_s"]
                 bound = ideal / (ideal + floor)
+                loaded = r["load_floor_s"] = load_floor(sweep_toml(r["points"], r["form"], chunk),
+                                                        cache, work)
+                note = (f"start-up {r['startup_s']:.1f} s; bound from the import floor alone "
+                        f"({floor:.2f} s): {bound:.2f}")
+                if loaded is not None:
+                    note += (f"; from the load floor ({loaded:.2f} s: import JAX, run the chunk "
+                             f"program once from the cache): {ideal / (ideal + loaded):.2f}; "
+                             f"0.80 needs a start-up under {ideal / 0.8 - ideal:.2f} s")
                 targets.append(target(
                     f"W3 1e6 {r['form']} end to end / in-process, start-up included", ">= 0.80",
-                    r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8,
-                    note=f"start-up {r['startup_s']:.1f} s; bound from the import floor alone "
-                         f"({floor:.2f} s): {bound:.2f}"))
+                    r["ratio_end_to_end"], r["ratio_end_to_end"] >= 0.8, note=note))
     real = [r for r in runs if r["cache"] == "warm" and not r["standin"]]
     peaks = [r["peak_rss_mib"] for r in real]
     flat = max(peaks) / min(peaks) if peaks else None
