@@ -48,6 +48,8 @@ def _point(n, k_hat):
 def test_step_response_sweep_equals_the_api():
     ds = run_sweep(parse_sweep(tomllib.loads(SMALL)))
     assert bool(ds.converged.all())
+    assert ds.attrs["integrator"].endswith("transient: Dormand-Prince 8, 64 fixed steps per "
+                                           "drive period")
     for n in (1.5, 8.0):
         r = sw.step_response_jit(_point(n, 1.1), amplitude_ratio=jnp.asarray(1.2))
         point = ds.sel(weis_fogh=n)

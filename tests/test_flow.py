@@ -118,6 +118,8 @@ def test_sweep_equals_the_point_solve():
     names = {k for k, o in sw.observables(dy.FlowSteadyState, _wing()).items() if o.sweep}
     assert set(ds.data_vars) == names
     assert ds.flow_speed.attrs["units"] == "m/s" and ds.flow_radius.attrs["units"] == "m"
+    # The Dataset names the method that made it: the adaptive full-period solve.
+    assert ds.attrs["integrator"].startswith("diffrax.Dopri8, adaptive (rtol 1e-12")
     assert bool(ds.converged.all())
     for i, drag in enumerate(DRAGS):
         for j, speed in enumerate(SPEEDS):

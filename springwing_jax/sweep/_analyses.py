@@ -24,6 +24,7 @@ from .._point import PointResult
 from .._resonance import Resonance, resonance
 from .._steady import SolverConfig
 from ..dynamics import Flow, FlowSteadyState, StepResponse, flow_steady_state, step_response
+from ..dynamics._flow_steady import _ATOL, _RTOL
 from ..dynamics._step import SWEEP_TRANSIENT, ResonantStepResponse, resonant_step_response
 
 ANALYSES = {
@@ -48,6 +49,21 @@ ANALYSES = {
 STEP_RATIO = 1.2
 """`analysis = "step_response"` and `"resonant_step_response"`: the drive amplitude is stepped
 up 20% at drive phase 0 (fixed-step transients, `dynamics._step.SWEEP_TRANSIENT`)."""
+
+_ENGINE = "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period"
+
+
+def integrator(analysis):
+    """The methods an analysis integrates with, in words: the sweep Dataset's `integrator`
+    attribute."""
+    if analysis == "flow_response":
+        return (f"diffrax.Dopri8, adaptive (rtol {_RTOL:g}, atol {_ATOL:g}), full periods with "
+                f"and without the flow; started from the orbit without flow by {_ENGINE}")
+    if analysis in ("step_response", "resonant_step_response"):
+        return (f"steady state: {_ENGINE}; transient: Dormand-Prince 8, "
+                f"{SWEEP_TRANSIENT.steps_per_period} fixed steps per drive period")
+    return _ENGINE
+
 
 # Fields that are NaN by definition for a sweep's form, so not written (the dimensional optimum
 # `stiffness` of a non-dimensional problem).

@@ -27,6 +27,7 @@ import numpy as np
 from .. import __version__
 from .._parameters import UNITS
 from .._steady import SolverConfig
+from ._analyses import integrator
 from ._chunks import output_variables
 
 
@@ -42,7 +43,7 @@ def attributes(spec):
         "sweep_file": spec.source,
         "springwing_jax_version": __version__,
         "solver": json.dumps(solver),
-        "integrator": "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period",
+        "integrator": integrator(spec.analysis),
         "dimensions": "one per swept parameter (list or range); numbers are scalar coordinates",
     }
 
