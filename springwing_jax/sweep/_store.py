@@ -666,22 +666,13 @@ class FinalZarr:
             lo, hi = max(start, index * c) - index * c, min(stop, (index + 1) * c) - index * c
             for n in pieces:
                 pieces[n].append(data[n][lo:hi])
-
-        def write(name):
-            values = np.concatenate(pieces[name]).reshape(shape)
+        for name, parts in pieces.items():
+            values = np.concatenate(parts).reshape(shape)
             array = self.group[name]
             array[sl] = values
             if not _same_bits(array[sl], values):
                 raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
                                             f"{start}:{stop} differs from its stored chunks")
-
-        # The variables at once: Zarr encodes and writes each on threads of its own, and most
-        # of a block's time is waiting for them.
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(max_workers=4, thread_name_prefix="springwing-block") as pool:
-            for _ in pool.map(write, pieces):
-                pass  # re-raises the first fault
 
     def finish(self):
         """Check that every block is written, make the store durable and rename it to OUT."""
