@@ -5,10 +5,10 @@ points, default 47, about 1e5) as a subprocess, twice with the same temporary co
 cache (the first run fills it; only the second, warm run is reported), with the package's
 sweep steps wrapped to note when each starts and ends and on which thread. It prints the
 timeline of the warm run up to the third chunk stored, then the spans a user waits through:
-the interpreter and imports, reading the sweep file and setting up the work store, loading the
-exported chunk function and its compiled executable (the first dispatch), the writer thread's
-start (importing zarr and writing the final store's layout: concurrent with
-the first chunks), and the first chunk stored. Next to them it times `python -c "import jax"`,
+the interpreter and imports, reading the sweep file and setting up the work store, lowering
+the exported chunk function, loading its executable from the cache (the writer thread starts
+between the two: importing zarr and writing the final store's layout run while the executable
+loads), the first dispatch, and the first chunk stored. Next to them it times `python -c "import jax"`,
 the floor of any start-up. Nothing is asserted; the output and the cache are removed.
 """
 
@@ -47,6 +47,21 @@ _TIMED = textwrap.dedent("""
                 note(label + " <")
         setattr(owner, name, g)
 
+    original_prepare = _chunks.prepare
+
+    def prepare(spec):
+        note("lower >")
+        compile_chunk = original_prepare(spec)
+        note("lower <")
+
+        def compiled():
+            note("compile >")
+            try:
+                return compile_chunk()
+            finally:
+                note("compile <")
+        return compiled
+    _chunks.prepare = prepare
     wrapped(_chunks, "dispatch", "dispatch")
     wrapped(_chunks, "collect", "collect")
     wrapped(_store.FinalZarr, "start", "writer start")
@@ -108,15 +123,20 @@ def main(n=47):
         if t <= (stored[2] if len(stored) > 2 else float("inf")) and shown[what] <= 3:
             print(f"  {t:7.3f}  {thread:18s} {what}")
     imported = _first(events, "CLI imported")
+    lower_in, lower_out = _first(events, "lower >"), _first(events, "lower <")
+    compile_in, compile_out = _first(events, "compile >"), _first(events, "compile <")
     dispatch_in, dispatch_out = _first(events, "dispatch >"), _first(events, "dispatch <")
     writer_in, writer_out = _first(events, "writer start >"), _first(events, "writer start <")
     floor = import_floor()
     print("\nspans")
     print(f"  interpreter and imports (to the CLI imported)     {imported:6.2f} s")
-    print(f"  sweep file, checks, work store (to 1st dispatch)  {dispatch_in - imported:6.2f} s")
-    print(f"  first dispatch (exported function + executable)   {dispatch_out - dispatch_in:6.2f}"
+    print(f"  sweep file, checks, work store (to the lowering)  {lower_in - imported:6.2f} s")
+    print(f"  lowering the exported chunk function              {lower_out - lower_in:6.2f} s")
+    print(f"  its executable loaded from the cache              {compile_out - compile_in:6.2f}"
           " s")
     print(f"  writer start (imports, final layout; concurrent)  {writer_out - writer_in:6.2f} s")
+    print(f"  first dispatch                                    {dispatch_out - dispatch_in:6.2f}"
+          " s")
     print(f"  first chunk stored at                             {stored[0]:6.2f} s")
     print(f"  python -c 'import jax' (median of 3)              {floor:6.2f} s")
 

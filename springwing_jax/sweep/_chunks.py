@@ -140,6 +140,18 @@ def chunk_values(spec, start, chunk_size):
     return values, min(chunk_size, n - start)
 
 
+def prepare(spec):
+    """Lower this process's chunk function for `spec` and return the step left before the first
+    dispatch: its compilation (or its load from the persistent cache), as a function of no
+    arguments that `dispatch` then finds done.
+
+    Lowering holds Python's global lock; the load from the cache mostly does not, so the runner
+    starts its writer thread (imports, the final store's layout) between the two.
+    """
+    values, _ = chunk_values(spec, 0, spec.chunk_size)
+    return _solver(spec).lower(values).compile
+
+
 def dispatch(spec, start):
     """Start solving the chunk at `start`; returns a handle for `collect` without waiting."""
     values, valid = chunk_values(spec, start, spec.chunk_size)

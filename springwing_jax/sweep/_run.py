@@ -265,10 +265,17 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
     stop = _Stop()
     with _stop_on_signals(stop):
         final = FinalZarr(store, out) if out.suffix == ".zarr" else None
+        # In process, the chunk function is lowered before the writer thread starts and
+        # compiled (loaded from the cache) while it starts: the two overlap instead of taking
+        # turns at Python's global lock (`python -m benchmarks.sweep_startup`).
+        compile_chunk = (_chunks.prepare(spec) if remaining and scheduler is None
+                         and workers is None else None)
         try:
             writer = _Writer(store, bar, final, done)
             try:
                 try:
+                    if compile_chunk is not None:
+                        compile_chunk()
                     _run_chunks(spec, remaining, writer, stop, scheduler, workers)
                 except KeyboardInterrupt:
                     stop.signum = signal.SIGINT
