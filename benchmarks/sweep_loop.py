@@ -10,12 +10,18 @@ and the ratios bare / total and bare / loop, where "loop" is the stored sweep's 
 first chunk stored to the last, scaled to every point (what W3 calls "start-up apart"), and the
 finishing after the last chunk. Trees run alternately, `--rounds` times, so a drifting host
 shifts them alike. Nothing is asserted; the outputs are removed.
+
+`--cli N` instead runs the real `springwing sweep` (`python -m springwing_jax.cli`) of the
+`N`^3 grid per tree, once to fill a compilation cache of its own and then `--rounds` times warm,
+alternately, and prints each warm run's summary line (its wall time from the CLI's start, the
+first and the last chunk stored): the start-up as a user meets it.
 """
 
 import argparse
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 CHILD = r'''
@@ -48,14 +54,39 @@ with tempfile.TemporaryDirectory() as tmp:
 '''
 
 
+def _cli(trees, n, rounds):
+    from .w3_sweep_scaling import nondimensional_toml
+
+    with tempfile.TemporaryDirectory() as tmp:
+        toml = Path(tmp) / "grid.toml"
+        toml.write_text(nondimensional_toml(n, n, n))
+        for r in range(rounds + 1):  # round 0 fills each tree's cache
+            for i, tree in enumerate(trees):
+                env = {**os.environ, "PYTHONPATH": tree,
+                       "SPRINGWING_CACHE_DIR": str(Path(tmp) / f"cache{i}")}
+                res = subprocess.run(
+                    [sys.executable, "-m", "springwing_jax.cli", "sweep", str(toml), "--out",
+                     str(Path(tmp) / f"out{i}.zarr"), "--overwrite", "--no-progress"],
+                    capture_output=True, text=True, cwd=tree, env=env)
+                if res.returncode:
+                    sys.exit(f"{tree}: {res.stderr.strip().splitlines()[-1]}")
+                if r:
+                    summary = next(line for line in res.stderr.splitlines()
+                                   if "wall time" in line)
+                    print(f"round {r}, {tree}: {summary.strip()}", flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("trees", nargs="*", default=[str(Path(__file__).resolve().parents[1])])
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--cli", type=int, metavar="N", help="the real CLI on an N^3 grid")
     args = parser.parse_args(argv)
+    trees = [str(Path(t).resolve()) for t in args.trees]
+    if args.cli:
+        return _cli(trees, args.cli, args.rounds)
     for r in range(args.rounds):
-        for tree in args.trees:
-            tree = str(Path(tree).resolve())
+        for tree in trees:
             res = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, cwd=tree,
                                  text=True, env={**os.environ, "PYTHONPATH": tree})
             if res.returncode:
