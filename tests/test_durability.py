@@ -330,6 +330,38 @@ def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_refe
     assert_same_results(run_sweep(spec, out, resume=True, progress=False), big_reference)
 
 
+@pytest.mark.parametrize("suffix", [".zarr", ".nc"])
+def test_output_is_durable_before_it_appears(tmp_path, monkeypatch, big_file, suffix):
+    """Every file and folder of the output is fsynced before the rename that makes it `OUT`,
+    and the folder holding `OUT` after it: a power cut after the rename cannot lose a block."""
+    synced, renames = [], []
+    real_fsync, real_rename = _store._fsync, os.rename
+
+    def fsync(path, folder):
+        synced.append(os.path.abspath(path))
+        return real_fsync(path, folder)
+
+    def rename(src, dst):
+        renames.append((os.path.abspath(src), os.path.abspath(dst), len(synced)))
+        return real_rename(src, dst)
+
+    monkeypatch.setattr(_store, "_fsync", fsync)
+    monkeypatch.setattr(os, "rename", rename)
+    out = tmp_path / f"durable{suffix}"
+    run_sweep(load_sweep(big_file), out, progress=False, open_result=False)
+    monkeypatch.undo()
+    src, _, before = next(r for r in renames if r[1] == str(out))
+    if suffix == ".zarr":
+        tree = [str(out)] + [os.path.join(root, name) for root, dirs, files in os.walk(out)
+                             for name in dirs + files]
+        assert len(tree) > 20  # the layout's arrays, their metadata and blocks
+    else:
+        tree = [str(out)]
+    missing = [p for p in tree if p.replace(str(out), src, 1) not in synced[:before]]
+    assert not missing, f"not fsynced before the rename: {missing[:5]}"
+    assert str(tmp_path) in synced[before:]  # the rename itself
+
+
 def test_final_made_only_from_chunks_that_match_their_markers(tmp_path, monkeypatch,
                                                               big_file, big_reference):
     """A chunk damaged after it was stored and checked (between resume's check and the final

@@ -151,13 +151,17 @@ def lock_holder(partial):
     return None
 
 
-def fsync_dir(path, *, folder=True):
-    """fsync a folder (its entries), or with `folder=False` a file."""
+def _fsync(path, folder):
     fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if folder else 0))
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def fsync_dir(path):
+    """fsync a folder: its entries."""
+    _fsync(path, True)
 
 
 class Lock:
@@ -575,21 +579,21 @@ def fsync_tree(path):
     """
     path = Path(path)
     if path.is_file():
-        fsync_dir(path, folder=False)
+        _fsync(path, False)
         return
     todo = []
     for root, _, files in os.walk(path):
         todo += [(os.path.join(root, name), False) for name in files]
         todo.append((root, True))
     if len(todo) < 4:
-        for name, folder in todo:
-            fsync_dir(name, folder=folder)
+        for item in todo:
+            _fsync(*item)
         return
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=min(16, len(todo)),
                             thread_name_prefix="springwing-fsync") as pool:
-        for _ in pool.map(lambda item: fsync_dir(item[0], folder=item[1]), todo):
+        for _ in pool.map(lambda item: _fsync(*item), todo):
             pass  # re-raises the first OSError
 
 
