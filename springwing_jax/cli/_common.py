@@ -62,6 +62,7 @@ StiffnessOpt = Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")]
 DragOpt = Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")]
 LossOpt = Annotated[F, typer.Option(help="Structural loss factor gamma (-).")]
 FrequencyOpt = Annotated[F, typer.Option(help="Drive frequency (Hz).")]
+MotorAmplitudeOpt = Annotated[F, typer.Option(help="Motor amplitude (degrees).")]
 WeisFoghOpt = Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")]
 StepsOpt = Annotated[int, typer.Option(help="Dopri8 steps per half period.")]
 
