@@ -17,6 +17,7 @@ import argparse
 import os
 import threading
 import time
+import tomllib
 import zlib
 
 
@@ -31,9 +32,9 @@ def main(argv=None):
 
     from springwing_jax.sweep import _chunks, parse_sweep
 
-    spec = parse_sweep(dict(model="series", form="nondimensional", grid=dict(
-        weis_fogh=dict(geomspace=[0.5, 10, 100]), reduced_stiffness=dict(linspace=[0.3, 3, 100]),
-        loss=dict(linspace=[0.0, 0.5, 100]))))
+    from .w3_sweep_scaling import nondimensional_toml
+
+    spec = parse_sweep(tomllib.loads(nondimensional_toml(100, 100, 100)))
     fn = _chunks.traced_chunk(spec.analysis, spec.model, spec.form,
                               tuple(sorted(spec.solver.items())), spec.chunk_size)
     chunks = [_chunks.chunk_values(spec, i * spec.chunk_size, spec.chunk_size)[0]

@@ -2,10 +2,11 @@
 `python -m benchmarks.sweep_loop [TREE ...] [--rounds 3]`.
 
 For each tree (a checkout of the package, put first on `PYTHONPATH`; default: this one), a
-child process runs, after one small warm sweep, two non-dimensional series sweeps over the W2
-box (100^3 = 1e6 and 47^3 = 103,823 points), each twice: once as the bare chunk loop (every
-chunk dispatched and collected as `run_sweep` does, nothing stored), then as `run_sweep(spec,
-out)` with both stores. It prints, per size, the bare loop's seconds, the stored sweep's total
+child process (`compare_commits.run_in_tree`) runs, after one small warm sweep, two
+non-dimensional series sweeps over the W2 box (`w3_sweep_scaling.nondimensional_toml`; 100^3 =
+1e6 and 47^3 = 103,823 points), each twice: once as the bare chunk loop (every chunk dispatched
+and collected as `run_sweep` does, nothing stored), then as `run_sweep(spec, out)` with both
+stores. It prints, per size, the bare loop's seconds, the stored sweep's total
 and the ratios bare / total and bare / loop, where "loop" is the stored sweep's span from the
 first chunk stored to the last, scaled to every point (what W3 calls "start-up apart"), and the
 finishing after the last chunk. Trees run alternately, `--rounds` times, so a drifting host
@@ -18,28 +19,25 @@ first and the last chunk stored): the start-up as a user meets it.
 """
 
 import argparse
-import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-CHILD = r'''
-import sys, tempfile, time
+from .compare_commits import run_in_tree
+from .w3_sweep_scaling import nondimensional_toml
+
+# argv: tree, then sweep files: the warm-up, then the timed ones. Prints one JSON line.
+LOOP = r'''
+import json, sys, tempfile, time
 from pathlib import Path
-from springwing_jax.sweep import _chunks, _run, parse_sweep, run_sweep
+from springwing_jax.sweep import _chunks, _run, load_sweep, run_sweep
 assert _run.__file__.startswith(sys.argv[1]), _run.__file__
 
-def spec(n):
-    return parse_sweep(dict(model="series", form="nondimensional", grid=dict(
-        weis_fogh=dict(geomspace=[0.5, 10, n]), reduced_stiffness=dict(linspace=[0.3, 3, n]),
-        loss=dict(linspace=[0.0, 0.5, n]))))
-
+rows = []
 with tempfile.TemporaryDirectory() as tmp:
-    run_sweep(spec(4), Path(tmp) / "warm.zarr", progress=False, open_result=False)
-    parts = []
-    for n in (100, 47):
-        s = spec(n)
+    run_sweep(load_sweep(sys.argv[2]), Path(tmp) / "warm.zarr", progress=False,
+              open_result=False)
+    for path in sys.argv[3:]:
+        s = load_sweep(path)
         t = time.perf_counter()
         _run._run_local(s, _chunks.chunk_starts(s), lambda i, r: None, _run._Stop())
         bare = time.perf_counter() - t
@@ -47,33 +45,28 @@ with tempfile.TemporaryDirectory() as tmp:
         run_sweep(s, Path(tmp) / "o.zarr", overwrite=True, progress=False, open_result=False,
                   timings=tm)
         loop = (tm["chunks"] - tm["first_chunk"]) / (s.size - s.chunk_size) * s.size
-        parts.append(f"{s.size:>9,} points: bare {bare:.2f} s, stored {tm['total']:.2f} s "
-                     f"(bare/stored {bare / tm['total']:.2f}, bare/loop {bare / loop:.2f}, "
-                     f"finishing {tm['total'] - tm['chunks']:.2f} s)")
-    print(" | ".join(parts), flush=True)
+        rows.append(dict(points=s.size, bare=bare, stored=tm["total"], loop=loop,
+                         finishing=tm["total"] - tm["chunks"]))
+print(json.dumps(rows))
+'''
+
+# argv: tree, sweep file, output, cache folder. The real CLI in its own interpreter; prints its
+# summary line as JSON.
+CLI = r'''
+import json, os, subprocess, sys
+res = subprocess.run([sys.executable, "-m", "springwing_jax.cli", "sweep", sys.argv[2], "--out",
+                      sys.argv[3], "--overwrite", "--no-progress"], capture_output=True,
+                     text=True, env={**os.environ, "SPRINGWING_CACHE_DIR": sys.argv[4]})
+if res.returncode:
+    sys.exit(res.stderr.strip().splitlines()[-1])
+print(json.dumps(next(l for l in res.stderr.splitlines() if "wall time" in l).strip()))
 '''
 
 
-def _cli(trees, n, rounds):
-    from .w3_sweep_scaling import nondimensional_toml
-
-    with tempfile.TemporaryDirectory() as tmp:
-        toml = Path(tmp) / "grid.toml"
-        toml.write_text(nondimensional_toml(n, n, n))
-        for r in range(rounds + 1):  # round 0 fills each tree's cache
-            for i, tree in enumerate(trees):
-                env = {**os.environ, "PYTHONPATH": tree,
-                       "SPRINGWING_CACHE_DIR": str(Path(tmp) / f"cache{i}")}
-                res = subprocess.run(
-                    [sys.executable, "-m", "springwing_jax.cli", "sweep", str(toml), "--out",
-                     str(Path(tmp) / f"out{i}.zarr"), "--overwrite", "--no-progress"],
-                    capture_output=True, text=True, cwd=tree, env=env)
-                if res.returncode:
-                    sys.exit(f"{tree}: {res.stderr.strip().splitlines()[-1]}")
-                if r:
-                    summary = next(line for line in res.stderr.splitlines()
-                                   if "wall time" in line)
-                    print(f"round {r}, {tree}: {summary.strip()}", flush=True)
+def _sweep_file(folder, n):
+    path = Path(folder) / f"grid{n}.toml"
+    path.write_text(nondimensional_toml(n, n, n))
+    return path
 
 
 def main(argv=None):
@@ -83,15 +76,25 @@ def main(argv=None):
     parser.add_argument("--cli", type=int, metavar="N", help="the real CLI on an N^3 grid")
     args = parser.parse_args(argv)
     trees = [str(Path(t).resolve()) for t in args.trees]
-    if args.cli:
-        return _cli(trees, args.cli, args.rounds)
-    for r in range(args.rounds):
-        for tree in trees:
-            res = subprocess.run([sys.executable, "-c", CHILD, tree], capture_output=True, cwd=tree,
-                                 text=True, env={**os.environ, "PYTHONPATH": tree})
-            if res.returncode:
-                sys.exit(f"{tree}: {res.stderr.strip().splitlines()[-1]}")
-            print(f"round {r + 1}, {tree}: {res.stdout.strip()}", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.cli:
+            grid = _sweep_file(tmp, args.cli)
+            for r in range(args.rounds + 1):  # round 0 fills each tree's cache
+                for i, tree in enumerate(trees):
+                    line = run_in_tree(CLI, tree, grid, Path(tmp) / f"out{i}.zarr",
+                                       Path(tmp) / f"cache{i}")
+                    if r:
+                        print(f"round {r}, {tree}: {line}", flush=True)
+            return
+        grids = [_sweep_file(tmp, n) for n in (4, 100, 47)]
+        for r in range(args.rounds):
+            for tree in trees:
+                rows = run_in_tree(LOOP, tree, *grids)
+                print(f"round {r + 1}, {tree}: " + " | ".join(
+                    f"{x['points']:>9,} points: bare {x['bare']:.2f} s, stored {x['stored']:.2f} s "
+                    f"(bare/stored {x['bare'] / x['stored']:.2f}, bare/loop "
+                    f"{x['bare'] / x['loop']:.2f}, finishing {x['finishing']:.2f} s)"
+                    for x in rows), flush=True)
 
 
 if __name__ == "__main__":

@@ -8,8 +8,9 @@ timeline of the warm run up to the third chunk stored, then the spans a user wai
 the interpreter and imports, reading the sweep file and setting up the work store, lowering
 the exported chunk function, loading its executable from the cache (the writer thread starts
 between the two: importing zarr and writing the final store's layout run while the executable
-loads), the first dispatch, and the first chunk stored. Next to them it times `python -c "import jax"`,
-the floor of any start-up. Nothing is asserted; the output and the cache are removed.
+loads), the first dispatch, and the first chunk stored. Next to them it times
+`python -c "import jax"`, the floor of any start-up. Nothing is asserted; the output and the
+cache are removed.
 """
 
 import os

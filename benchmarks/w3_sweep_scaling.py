@@ -242,6 +242,7 @@ def load_floor(text, cache, work, repeats=3):
     that computes a chunk, before any sweep code. None if the cache holds no exported chunk
     program for this sweep."""
     import numpy as np
+
     from springwing_jax import compiler_options
     from springwing_jax.sweep import _chunks, parse_sweep
 

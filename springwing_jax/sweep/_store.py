@@ -577,21 +577,14 @@ def fsync_tree(path):
     The fsyncs run on a few threads at once, so the filesystem's journal commits them together
     instead of one after another (the final Zarr store has a file per block and per variable).
     """
-    path = Path(path)
-    if path.is_file():
-        _fsync(path, False)
-        return
-    todo = []
-    for root, _, files in os.walk(path):
-        todo += [(os.path.join(root, name), False) for name in files]
-        todo.append((root, True))
-    if len(todo) < 4:
-        for item in todo:
-            _fsync(*item)
-        return
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(max_workers=min(16, len(todo)),
+    path = Path(path)
+    todo = [(path, False)] if path.is_file() else []
+    for root, _, files in os.walk(path):  # nothing for a file
+        todo += [(os.path.join(root, name), False) for name in files]
+        todo.append((root, True))
+    with ThreadPoolExecutor(max_workers=max(1, min(16, len(todo))),
                             thread_name_prefix="springwing-fsync") as pool:
         for _ in pool.map(lambda item: _fsync(*item), todo):
             pass  # re-raises the first OSError
