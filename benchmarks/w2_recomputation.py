@@ -17,6 +17,13 @@ the converged points, and its Broyden iteration counts.
   512}` (`springwing_jax._integrate.compiler_options()`), which the W2 benchmark now passes.
 - both together: the W2 benchmark's engine now.
 
+Round 9's changes, each undone in the W2 engine (`UNDONE`), in the same interleaved rounds: the
+start Jacobian's residuals as one `vmap` (round 8) instead of a `lax.map`; Broyden's start
+inverse by `jnp.linalg.inv` (a LAPACK call per point) instead of the elementwise adjugate; its
+products as batched `dot`s instead of explicit sums; the observables pass stacking all its states
+at the nodes instead of the two that the rectified work needs; and all four at once (round 8's
+engine). Each is reported as the variant's time over the engine's: what the change bought.
+
 Then the measurements of what bounds the scan (`profile`): the CPU time per point per
 Runge-Kutta step of one vmapped residual (the shooting half period) against the batch size,
 the same scan with a trivial body (the loop's own cost), the stacked-state form with the stage
@@ -119,16 +126,30 @@ def _stacked_integrate(rates, t0, y0, length, steps, tableau, save_nodes=False):
 
 
 @contextlib.contextmanager
-def _patched(integrate=None):
+def _patched(integrate=None, attrs=()):
     """The engine with its integrator (in the shooting flow and the Floquet scan) replaced
-    while tracing."""
+    while tracing, and each `(module, name, value)` of `attrs` set."""
     saved = (_flow.integrate, _floquet.integrate)
+    saved_attrs = [(m, k, getattr(m, k)) for m, k, _ in attrs]
     try:
         if integrate is not None:
             _flow.integrate = _floquet.integrate = integrate
+        for m, k, v in attrs:
+            setattr(m, k, v)
         yield
     finally:
         _flow.integrate, _floquet.integrate = saved
+        for m, k, v in saved_attrs:
+            setattr(m, k, v)
+
+
+def _vmapped_start_jacobian(fn, x0):
+    """Round 8's start Jacobian: the base point and the perturbed ones as one `vmap`."""
+    steps = _steady._DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0), 1.0)
+    points = jnp.concatenate([x0[None], x0[None] + jnp.diag(steps)])
+    r = jax.vmap(fn)(points)
+    shifts = jnp.diagonal(points[1:]) - x0
+    return ((r[1:] - r[0][None]) / shifts[:, None]).T, r[0]
 
 
 _REAL = _integrate_variant()
@@ -138,6 +159,24 @@ VARIANTS = {
     "512-bit vectors (real carry; compile option)": dict(integrate=_REAL, options=VECTOR_512),
     "complex-packed carry + 512-bit vectors (the W2 benchmark now)": dict(options=VECTOR_512),
 }
+ENGINE = "complex-packed carry + 512-bit vectors (the W2 benchmark now)"
+# Round 9: the W2 engine with one of that round's changes undone each (and all of them: round
+# 8's engine), timed in the same interleaved rounds; "x" is the variant's time over the
+# engine's, what the change bought.
+UNDONE = {
+    "undone: the start Jacobian's residuals as a vmap (round 8), not a lax.map": dict(
+        attrs=((_steady, "_start_jacobian", _vmapped_start_jacobian),)),
+    "undone: Broyden's start inverse by jnp.linalg.inv (LAPACK per point)": dict(
+        attrs=((_steady, "_small_inverse", jnp.linalg.inv),)),
+    "undone: Broyden's products as batched dots": dict(
+        attrs=((_steady, "_matvec", lambda m, v: m @ v), (_steady, "_dot", lambda a, b: a @ b))),
+    "undone: the observables pass saves every state at the nodes": dict(
+        attrs=((_observables, "_SAVED_NODES", True),)),
+}
+UNDONE["all four undone (round 8's engine)"] = dict(
+    attrs=sum((v["attrs"] for v in UNDONE.values()), ()))
+for _v in UNDONE.values():
+    _v["options"] = VECTOR_512
 
 
 def _fresh_solve(options):
@@ -280,7 +319,7 @@ def run(ctx):
     n = int(model.loss.shape[0])
     rounds = 2 if ctx.quick else ROUNDS
     compiled, results, flops, compile_s = {}, {}, {}, {}
-    for name, v in VARIANTS.items():
+    for name, v in dict(VARIANTS, **UNDONE).items():
         ctx.log(f"W2R: compiling {name} ...")
         patch = {k: x for k, x in v.items() if k != "options"}
         with _patched(**patch):
@@ -292,7 +331,7 @@ def run(ctx):
     base_name = next(iter(VARIANTS))
     base = results[base_name]
     ok = np.asarray(base.converged)
-    ctx.log(f"W2R: timing {len(VARIANTS)} variants x {rounds} rounds, interleaved ...")
+    ctx.log(f"W2R: timing {len(compiled)} variants x {rounds} rounds, interleaved ...")
     times = _time_rounds(compiled, {k: (model,) for k in compiled}, rounds)
     rows, details = [], dict(points=n, rounds=rounds, variants={})
     bw = np.array([t[0] for t in times[base_name]])
@@ -320,6 +359,8 @@ def run(ctx):
         ctx.log(f"W2R: {name}: x{d['speedup_wall_median']:.2f} wall "
                 f"[{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}], "
                 f"x{d['speedup_cpu_median']:.2f} CPU, diff {diff:.1e}")
+    details["undone"] = _undone(ctx, times, results, ok, n)
+    rows += [_row(name, n, d, against="the engine") for name, d in details["undone"].items()]
     ctx.log("W2R: the residual scan per step against the batch size ...")
     details["profile_ns_per_point_step"] = prof = profile(ctx, 3 if ctx.quick else 5)
     for name, by_batch in prof.items():
@@ -328,9 +369,9 @@ def run(ctx):
     ctx.log("W2R: the parts of the solve ...")
     details["parts"] = pt = parts(
         ctx, model, rounds,
-        compiled["complex-packed carry + 512-bit vectors (the W2 benchmark now)"])
+        compiled[ENGINE])
     ctx.log(f"W2R parts: {pt}")
-    eng = details["variants"]["complex-packed carry + 512-bit vectors (the W2 benchmark now)"]
+    eng = details["variants"][ENGINE]
     rate = eng["points_per_s"]
     targets = [target("W2R packed carry + 512-bit vectors vs the round-2 engine, same run "
                       "(median of interleaved rounds)", ">= 1.15x", eng["speedup_wall_median"],
@@ -341,10 +382,46 @@ def run(ctx):
     return dict(rows=rows, details=details, targets=targets)
 
 
-def _row(name, n, d):
+def _undone(ctx, times, results, ok, n):
+    """Round 9's changes, each undone: the variant's time over the engine's per round (what
+    the change bought), its CPU ratio, and its max relative difference from the engine."""
+    ew = np.array([t[0] for t in times[ENGINE]])
+    ec = np.array([t[1] for t in times[ENGINE]])
+    eng = results[ENGINE]
+    fields = ("gain", "efficiency", "floquet_modulus", "work_motor_positive")
+    out = {}
+    for name in UNDONE:
+        w = np.array([t[0] for t in times[name]])
+        c = np.array([t[1] for t in times[name]])
+        r = results[name]
+        diff = max(float(np.max(np.abs(np.asarray(getattr(r, f))[ok] / np.asarray(
+            getattr(eng, f))[ok] - 1))) for f in fields)
+        it = np.asarray(r.iterations)
+        out[name] = d = dict(
+            wall_s=w.tolist(), cpu_s=c.tolist(), points_per_s=n / float(np.median(w)),
+            speedup_wall_median=float(np.median(w / ew)), speedup_wall_min=float(np.min(w / ew)),
+            speedup_wall_max=float(np.max(w / ew)), speedup_cpu_median=float(np.median(c / ec)),
+            cpu_us_per_point=float(np.median(c)) / n * 1e6, max_rel_diff_from_engine=diff,
+            converged=int(np.sum(np.asarray(r.converged))), iterations_mean=float(it.mean()),
+            iterations_max=int(it.max()))
+        ctx.log(f"W2R: {name}: the change buys x{d['speedup_wall_median']:.2f} wall "
+                f"[{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}], "
+                f"x{d['speedup_cpu_median']:.2f} CPU; diff {diff:.1e}")
+    return out
+
+
+def _row(name, n, d, against="baseline"):
     from ._harness import row
 
     sec = n / d["points_per_s"]
+    if against != "baseline":
+        note = (f"the engine is x{d['speedup_wall_median']:.2f} wall "
+                f"[{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}], "
+                f"x{d['speedup_cpu_median']:.2f} CPU faster ({d['cpu_us_per_point']:.1f} us CPU "
+                f"per point); diff from the engine {d['max_rel_diff_from_engine']:.1e}, "
+                f"iterations {d['iterations_mean']:.2f} (max {d['iterations_max']})")
+        return row(NAME, name, points=n, seconds=sec, note=note, **{
+            k: v for k, v in d.items() if not isinstance(v, list)})
     note = (f"x{d['speedup_wall_median']:.2f} wall vs baseline"
             + (f" [{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}]"
                if "speedup_wall_min" in d else "")

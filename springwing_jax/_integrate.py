@@ -115,8 +115,11 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     steps' phase offsets are then computed from it, at the cost of `steps + len(c)` sines and
     cosines per point. The state is a tuple of arrays.
 
-    **Returns:** the final state, and if `save_nodes` the states at all `steps + 1` nodes
-    (a tuple of arrays of shape `(steps + 1,)`).
+    `save_nodes`: `True` for every state at the nodes, or an integer `k` for the first `k`
+    states only (stacking the nodes is memory traffic: the observables pass needs 2 of its 11).
+
+    **Returns:** the final state, and if `save_nodes` the saved states at all `steps + 1`
+    nodes (a tuple of arrays of shape `(steps + 1,)`).
     """
     c = np.asarray(tableau[2])
     if isinstance(t1_minus_t0, (int, float)):
@@ -139,18 +142,21 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     # carried array in its own loop fusion, every one repeating the Runge-Kutta stage chain, so
     # pairs halve that repetition (see the module docstring for what it buys).
 
+    saved = n if save_nodes is True else int(save_nodes)
+    packed_saved = (saved + 1) // 2  # the packed arrays that hold the first `saved` states
+
     def body(z, x):
         sd, cd = x
         phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
         z_next = _pack(rk_step(rates, phase, stage_rot, _unpack(z, n), h, tableau))
-        return z_next, (z_next if save_nodes else None)
+        return z_next, (z_next[:packed_saved] if saved else None)
 
     # Reverse mode recomputes each step from its start state instead of storing every stage:
     # on a CPU the stored stages' memory traffic costs more than the flops (a W4 gradient went
     # from 46 to 27 us per point). Forward mode (the shooting Jacobian) is unaffected.
     z1, zs = jax.lax.scan(jax.checkpoint(body), _pack(tuple(y0)), xs)
     y1 = _unpack(z1, n)
-    if save_nodes:
-        ys = _unpack(zs, n)
-        return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0, ys))
+    if saved:
+        ys = _unpack(zs, saved)
+        return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0[:saved], ys))
     return y1

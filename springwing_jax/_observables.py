@@ -17,6 +17,11 @@ from ._flow import first_harmonic, half_period, tableau
 from ._integrate import integrate
 from ._rectified import rectified_motor_work
 
+# The states whose nodes the observables pass keeps: the angle and velocity, all that the
+# rectified work needs. Stacking the other nodes is memory traffic for nothing (W2R in
+# benchmarks/README.md).
+_SAVED_NODES = VELOCITY + 1
+
 
 class PeriodObservables(eqx.Module):
     """First-harmonic fit and works over one steady period, canonical units.
@@ -62,7 +67,7 @@ def period_observables(ss, steps):
     p0 = ss.angle_start
     y0 = (p0,) + (jnp.zeros_like(p0),) * (STATE_SIZE - 1) + variations_start(p0)
     y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi),
-                          steps, tableau(), save_nodes=True)
+                          steps, tableau(), save_nodes=_SAVED_NODES)
     alpha, beta = first_harmonic(y1)
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),
@@ -70,7 +75,7 @@ def period_observables(ss, steps):
         work_aero=2 * y1[WORK_AERO],
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes[:STATE_SIZE]),
+        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes),
         half_jacobian=jacobian_of(y1),
     )
 

@@ -179,19 +179,58 @@ def _start_jacobian(fn, x0):
     """Broyden's start Jacobian by forward differences, and the residual there: `(J, fn(x0))`.
 
     `fn` at `x0` and at the `n` perturbed points `x0 + h_k e_k`, `h_k = sqrt(eps) max(|x0_k|,
-    1)`, as ONE `vmap`ped evaluation: the integration is traced and compiled once for all of
-    them (and once more in Broyden's loop), not `n + 1` times. Forward mode through the scan
-    (the exact Jacobian) cost about ten residuals, because XLA computes each carried tangent in
-    its own fusion, every one repeating the primal stage chain; the solve is 1.3x faster with
+    1)`, as ONE `lax.map`: the integration is traced and compiled once for all of them (and once
+    more in Broyden's loop), not `n + 1` times. A `vmap` over the `n + 1` points, as before,
+    gave the same numbers at twice the cost: under the batch's `vmap` it puts the small axis
+    innermost, and the W2 solve spent 250 ms of its 750 ms on this start, against 125 ms as a
+    map (`python -m benchmarks --only W2R`). Forward mode through the scan (the exact
+    Jacobian) cost about ten residuals, because XLA computes each carried tangent in its own
+    fusion, every one repeating the primal stage chain; the solve is 1.3x faster with
     differences, with the same iteration counts and roots equal to 1e-14 (`benchmarks/README.md`,
     W2R). Only the start of the iteration depends on it: derivatives use the exact Jacobian at
     the root (`_shoot_jvp`).
     """
     steps = _DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0), 1.0)
     points = jnp.concatenate([x0[None], x0[None] + jnp.diag(steps)])
-    r = jax.vmap(fn)(points)
+    r = jax.lax.map(fn, points)
     shifts = jnp.diagonal(points[1:]) - x0
     return ((r[1:] - r[0][None]) / shifts[:, None]).T, r[0]
+
+
+def _small_inverse(m):
+    """The inverse of a small matrix: for 1 x 1 to 3 x 3 by its adjugate and determinant.
+
+    Elementwise arithmetic, so that under `vmap` it fuses with the rest of the solve:
+    `jnp.linalg.inv` calls LAPACK once per matrix, and on 1e5 points it took 68 ms, a tenth of
+    the whole W2 solve (`python -m benchmarks --only W2R`). A singular matrix gives
+    non-finite entries, as LAPACK's would, and the point is flagged `non_finite`. Broyden only
+    needs the start inverse approximately: the root is set by the residual and the tolerances.
+    """
+    n = m.shape[-1]
+    if n == 1:
+        return 1 / m
+    if n == 2:
+        a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+        return jnp.stack([jnp.stack([d, -b]), jnp.stack([-c, a])]) / (a * d - b * c)
+    if n != 3:
+        return jnp.linalg.inv(m)
+    cof = [[m[(i + 1) % 3, (j + 1) % 3] * m[(i + 2) % 3, (j + 2) % 3]
+            - m[(i + 1) % 3, (j + 2) % 3] * m[(i + 2) % 3, (j + 1) % 3] for j in range(3)]
+           for i in range(3)]
+    det = m[0, 0] * cof[0][0] + m[0, 1] * cof[0][1] + m[0, 2] * cof[0][2]
+    # The inverse is the transposed cofactor matrix over the determinant.
+    return jnp.stack([jnp.stack([cof[j][i] for j in range(3)]) for i in range(3)]) / det
+
+
+def _dot(a, b):
+    """`a @ b` of two small vectors as explicit products and sums."""
+    return sum(a[i] * b[i] for i in range(a.shape[0]))
+
+
+def _matvec(m, v):
+    """`m @ v` of a small matrix as explicit products and sums: under `vmap` a batched `dot`
+    of 3 x 3 matrices does not fuse with the elementwise work around it."""
+    return jnp.stack([_dot(m[i], v) for i in range(m.shape[0])])
 
 
 def _broyden(fn, x0, config):
@@ -212,19 +251,19 @@ def _broyden(fn, x0, config):
     jac0, r0 = _start_jacobian(fn, x0)
     ref = anchor(x0, r0)  # the counter and flag start batched like x (`_tracing.py`)
     init = _BroydenState(x=x0, residual=r0, iteration=carried_like(0, ref),
-                         inverse=jnp.linalg.inv(jac0), done=carried_like(False, ref))
+                         inverse=_small_inverse(jac0), done=carried_like(False, ref))
 
     def cond(c):
         return (c.iteration < config.max_iterations) & ~c.done
 
     def body(c):
-        dx = -c.inverse @ c.residual
+        dx = -_matvec(c.inverse, c.residual)
         x1 = c.x + dx
         r1 = fn(x1)
         # "Good" Broyden update of the inverse (Sherman-Morrison form).
-        u = c.inverse @ (r1 - c.residual)
-        denom = dx @ u
-        inverse = c.inverse + jnp.outer(dx - u, dx @ c.inverse) / jnp.where(
+        u = _matvec(c.inverse, r1 - c.residual)
+        denom = _dot(dx, u)
+        inverse = c.inverse + jnp.outer(dx - u, _matvec(c.inverse.T, dx)) / jnp.where(
             denom == 0, 1.0, denom)
         done = jnp.all(jnp.abs(dx) <= config.atol + config.rtol * jnp.abs(c.x))
         return _BroydenState(x=x1, residual=r1, iteration=c.iteration + 1, inverse=inverse,
@@ -259,7 +298,7 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
     # only), hence its own forward-mode pass.
     jac = jax.jacfwd(lambda z: _residual(osc, z, config.steps, solve_drive))(x)
     _, dr = jax.jvp(lambda o: _residual(o, x, config.steps, solve_drive), (osc,), (dosc,))
-    dx = -jnp.linalg.solve(jac, dr)
+    dx = -_small_inverse(jac) @ dr
     zeros = jax.tree.map(_zero_tangent, aux)
     return (x, aux), (dx, zeros)
 

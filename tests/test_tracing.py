@@ -96,7 +96,7 @@ def test_broyden_batches_its_loop_once():
     np.testing.assert_allclose(np.asarray(got)[:, 0], np.cbrt([2.0, 3.0]), rtol=1e-10)
     calls.clear()
     jax.make_jaxpr(jax.vmap(root))(jnp.array([2.0, 3.0]))
-    # The start Jacobian's vmapped residual batches cube once, the loop body once.
+    # The start Jacobian's mapped residual batches cube once, the loop body once.
     assert len(calls) == 2
 
 
