@@ -113,7 +113,10 @@ def test_sweep_equals_the_point_solve():
     """Every variable of the flow sweep is `flow_steady_state` of that point (to 1e-9, or 1e-10
     absolute for the changes at U = 0, which are integration noise there: the adaptive steps of
     a batched solve differ from a single one's in the last bits); coordinates carry the units
-    `dynamics.Flow` declares."""
+    `dynamics.Flow` declares. A difference of two values (`efficiency_change`, `gain_change`)
+    is held to the tolerance of the values themselves, 1e-9 of them: the adaptive quadrature of
+    the rectified motor work differs at 2e-10 between the batched and the single solve, which is
+    within 1e-9 for the efficiency but not for the change it makes (0.035)."""
     ds = _flow_sweep()
     names = {k for k, o in sw.observables(dy.FlowSteadyState, _wing()).items() if o.sweep}
     assert set(ds.data_vars) == names
@@ -125,8 +128,10 @@ def test_sweep_equals_the_point_solve():
         for j, speed in enumerate(SPEEDS):
             r = _solved(speed, drag)
             for name in names - {"converged", "iterations"}:
+                of = {"efficiency_change": "efficiency", "gain_change": "gain"}.get(name)
+                atol = 1e-9 * abs(float(getattr(r, of))) if of else 1e-10
                 np.testing.assert_allclose(ds[name].values[i, j], float(getattr(r, name)),
-                                           rtol=1e-9, atol=1e-10, err_msg=name)
+                                           rtol=1e-9, atol=max(atol, 1e-10), err_msg=name)
             assert int(ds.iterations.values[i, j]) == int(r.iterations)
 
 
