@@ -181,9 +181,9 @@ def _start_jacobian(fn, x0):
     `fn` at `x0` and at the `n` perturbed points `x0 + h_k e_k`, `h_k = sqrt(eps) max(|x0_k|,
     1)`, as ONE `lax.map`: the integration is traced and compiled once for all of them (and once
     more in Broyden's loop), not `n + 1` times. A `vmap` over the `n + 1` points, as before,
-    gave the same numbers at twice the cost: under the batch's `vmap` it puts the small axis
-    innermost, and the W2 solve spent 250 ms of its 750 ms on this start, against 125 ms as a
-    map (`python -m benchmarks --only W2R`). Forward mode through the scan (the exact
+    gives bitwise the same numbers, but under the batch's `vmap` it puts the small axis
+    innermost: the whole W2 solve was 1.19-1.34x slower with it (`python -m benchmarks --only
+    W2R`, benchmarks/README.md, round 9). Forward mode through the scan (the exact
     Jacobian) cost about ten residuals, because XLA computes each carried tangent in its own
     fusion, every one repeating the primal stage chain; the solve is 1.3x faster with
     differences, with the same iteration counts and roots equal to 1e-14 (`benchmarks/README.md`,
@@ -201,10 +201,11 @@ def _small_inverse(m):
     """The inverse of a small matrix: for 1 x 1 to 3 x 3 by its adjugate and determinant.
 
     Elementwise arithmetic, so that under `vmap` it fuses with the rest of the solve:
-    `jnp.linalg.inv` calls LAPACK once per matrix, and on 1e5 points it took 68 ms, a tenth of
-    the whole W2 solve (`python -m benchmarks --only W2R`). A singular matrix gives
-    non-finite entries, as LAPACK's would, and the point is flagged `non_finite`. Broyden only
-    needs the start inverse approximately: the root is set by the residual and the tolerances.
+    `jnp.linalg.inv` calls LAPACK once per matrix, and the whole W2 solve was 1.14-1.15x
+    slower with it (`python -m benchmarks --only W2R`, benchmarks/README.md, round 9). A
+    singular matrix gives non-finite entries, as LAPACK's would, and the point is flagged
+    `non_finite`. Broyden only needs the start inverse approximately: the root is set by the
+    residual and the tolerances.
     """
     n = m.shape[-1]
     if n == 1:
