@@ -205,7 +205,9 @@ def _small_inverse(m):
     slower with it (`python -m benchmarks --only W2R`, benchmarks/README.md, round 9). A
     singular matrix gives non-finite entries, as LAPACK's would, and the point is flagged
     `non_finite`. Broyden only needs the start inverse approximately: the root is set by the
-    residual and the tolerances.
+    residual and the tolerances. The implicit-function derivative (`_shoot_jvp`) applies it to
+    the exact Jacobian at the root, well conditioned on a stable orbit; gradients agree with
+    finite differences as before (1.6e-8 and 4.4e-9, W4).
     """
     n = m.shape[-1]
     if n == 1:
