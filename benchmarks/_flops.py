@@ -14,13 +14,15 @@ real step count:
   shooting states), through the private `springwing_jax._steady._residual`:
   `iter = I1 + (steps - 1) (I2 - I1)`. The rank-one update (about 40 flops) is left out.
 
-FLOPs/point = whole + (iterations - 1) x iter. "Useful" uses the mean iteration count of the
-workload's points; "executed" the batch maximum, since `vmap` of a `while_loop` runs every point
-of a batch for as many iterations as its slowest point. Transcendentals (sin, cos) are counted
-separately by XLA and are not in the flops. A full unroll (`unroll=True`) would avoid the
-differencing but takes minutes to compile; the pre-optimisation count of the fully unrolled
-module (`lowered.cost_analysis()`, seconds) is reported as a cross-check (`--quick` reports
-only that one).
+Broyden's start Jacobian evaluates its `n + 1` residuals (`n` unknowns) in a `lax.map`, a loop
+that no unroll reaches and that XLA counts once, so `n` more residuals are added to `whole`.
+FLOPs/point = whole + n x iter + (iterations - 1) x iter. "Useful" uses the mean iteration
+count of the workload's points; "executed" the batch maximum, since `vmap` of a `while_loop`
+runs every point of a batch for as many iterations as its slowest point. Transcendentals (sin,
+cos) are counted separately by XLA and are not in the flops. A full unroll (`unroll=True`)
+would avoid the differencing but takes minutes to compile; the pre-optimisation count of the
+fully unrolled module (`lowered.cost_analysis()`, seconds) is reported as a cross-check
+(`--quick` reports only that one).
 """
 
 import contextlib
@@ -84,7 +86,10 @@ def flops_per_point(model, newton_mean, newton_max, config, *, batch=8, compiled
     small = jax.tree.map(lambda v: v[:batch], model)
     x = jnp.zeros((batch, 2 + int(small.solve_drive)))
     steps = config.steps
+    starts = x.shape[1]  # the start Jacobian's residuals that its counted-once map leaves out
     (lw, lwt), (li, lit) = _pieces(small, x, config, True, compiled=False)
+    lw, lwt = lw + starts * li, lwt + starts * lit
+    pw_extra = starts * li
     # The same differencing on the pre-optimisation counts checks the method against the
     # full unroll (they agree when the difference is exactly one step of every scan).
     (pw1, _), (pi1, _) = _pieces(small, x, config, 1, compiled=False)
@@ -92,15 +97,15 @@ def flops_per_point(model, newton_mean, newton_max, config, *, batch=8, compiled
     out = dict(preoptimisation_unrolled=dict(
         whole_one_iteration=lw / batch, per_newton_iteration=li / batch,
         useful=(lw + (newton_mean - 1) * li) / batch,
-        differenced_whole=(pw1 + (steps - 1) * (pw2 - pw1)) / batch,
+        differenced_whole=(pw1 + (steps - 1) * (pw2 - pw1) + pw_extra) / batch,
         differenced_iteration=(pi1 + (steps - 1) * (pi2 - pi1)) / batch))
     if compiled:
         (w1, w1t), (i1, i1t) = _pieces(small, x, config, 1, compiled=True)
         (w2, w2t), (i2, i2t) = _pieces(small, x, config, 2, compiled=True)
-        whole = (w1 + (steps - 1) * (w2 - w1)) / batch
         it = (i1 + (steps - 1) * (i2 - i1)) / batch
-        whole_t = (w1t + (steps - 1) * (w2t - w1t)) / batch
+        whole = (w1 + (steps - 1) * (w2 - w1)) / batch + starts * it
         it_t = (i1t + (steps - 1) * (i2t - i1t)) / batch
+        whole_t = (w1t + (steps - 1) * (w2t - w1t)) / batch + starts * it_t
         source = "compiled, trip-count corrected"
     else:
         whole, it = lw / batch, li / batch
