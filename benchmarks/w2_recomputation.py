@@ -143,13 +143,9 @@ def _patched(integrate=None, attrs=()):
             setattr(m, k, v)
 
 
-def _vmapped_start_jacobian(fn, x0):
-    """Round 8's start Jacobian: the base point and the perturbed ones as one `vmap`."""
-    steps = _steady._DIFFERENCE_STEP * jnp.maximum(jnp.abs(x0), 1.0)
-    points = jnp.concatenate([x0[None], x0[None] + jnp.diag(steps)])
-    r = jax.vmap(fn)(points)
-    shifts = jnp.diagonal(points[1:]) - x0
-    return ((r[1:] - r[0][None]) / shifts[:, None]).T, r[0]
+def _vmapped_map(fn, xs):
+    """`lax.map` as round 8 had it in the start Jacobian: one `vmap` over the mapped axis."""
+    return jax.vmap(fn)(xs)
 
 
 _REAL = _integrate_variant()
@@ -165,7 +161,7 @@ ENGINE = "complex-packed carry + 512-bit vectors (the W2 benchmark now)"
 # engine's, what the change bought.
 UNDONE = {
     "undone: the start Jacobian's residuals as a vmap (round 8), not a lax.map": dict(
-        attrs=((_steady, "_start_jacobian", _vmapped_start_jacobian),)),
+        attrs=((jax.lax, "map", _vmapped_map),)),  # the solve's only lax.map
     "undone: Broyden's start inverse by jnp.linalg.inv (LAPACK per point)": dict(
         attrs=((_steady, "_small_inverse", jnp.linalg.inv),)),
     "undone: Broyden's products as batched dots": dict(
@@ -326,7 +322,8 @@ def run(ctx):
             t0 = time.perf_counter()
             compiled[name] = _fresh_solve(v.get("options")).lower(model).compile()
             compile_s[name] = time.perf_counter() - t0
-            flops[name] = _residual_flops(model, n, v.get("options"))
+            if name in VARIANTS:  # the undone changes leave the residual as it is
+                flops[name] = _residual_flops(model, n, v.get("options"))
         results[name] = jax.block_until_ready(compiled[name](model))
     base_name = next(iter(VARIANTS))
     base = results[base_name]
@@ -334,26 +331,11 @@ def run(ctx):
     ctx.log(f"W2R: timing {len(compiled)} variants x {rounds} rounds, interleaved ...")
     times = _time_rounds(compiled, {k: (model,) for k in compiled}, rounds)
     rows, details = [], dict(points=n, rounds=rounds, variants={})
-    bw = np.array([t[0] for t in times[base_name]])
-    bc = np.array([t[1] for t in times[base_name]])
-    fields = ("gain", "efficiency", "floquet_modulus", "work_motor_positive")
     for name in VARIANTS:
-        r = results[name]
-        w = np.array([t[0] for t in times[name]])
-        c = np.array([t[1] for t in times[name]])
-        diff = max(float(np.max(np.abs(np.asarray(getattr(r, f))[ok] / np.asarray(
-            getattr(base, f))[ok] - 1))) for f in fields)
-        it = np.asarray(r.iterations)
-        d = dict(
-            wall_s=w.tolist(), cpu_s=c.tolist(), points_per_s=n / float(np.median(w)),
-            speedup_wall_median=float(np.median(bw / w)), speedup_wall_min=float(np.min(bw / w)),
-            speedup_wall_max=float(np.max(bw / w)), speedup_cpu_median=float(np.median(bc / c)),
-            cpu_us_per_point=float(np.median(c)) / n * 1e6,
-            max_rel_diff_from_baseline=diff,
-            converged=int(np.sum(np.asarray(r.converged))),
-            iterations_mean=float(it.mean()), iterations_max=int(it.max()),
-            residual_flops_compiled=flops[name][0], residual_flops_preoptimisation=flops[name][1],
-            compile_s=compile_s[name])
+        d = _measured(name, base_name, times, results, ok, n)
+        d["max_rel_diff_from_baseline"] = diff = d.pop("diff")
+        d.update(residual_flops_compiled=flops[name][0],
+                 residual_flops_preoptimisation=flops[name][1], compile_s=compile_s[name])
         details["variants"][name] = d
         rows.append(_row(name, n, d))
         ctx.log(f"W2R: {name}: x{d['speedup_wall_median']:.2f} wall "
@@ -382,31 +364,39 @@ def run(ctx):
     return dict(rows=rows, details=details, targets=targets)
 
 
+_FIELDS = ("gain", "efficiency", "floquet_modulus", "work_motor_positive")
+
+
+def _measured(name, ref, times, results, ok, n, *, undone=False):
+    """Variant `name` against `ref`, round by round: `ref / variant` of the wall and CPU times
+    (how much faster the variant is), or with `undone`, `variant / ref` (what the change that
+    the variant undoes bought); its max relative difference from `ref` (`diff`) in `_FIELDS`
+    on the converged points, and its iteration counts."""
+    w, c = (np.array([t[k] for t in times[name]]) for k in (0, 1))
+    rw, rc = (np.array([t[k] for t in times[ref]]) for k in (0, 1))
+    xw, xc = (w / rw, c / rc) if undone else (rw / w, rc / c)
+    r, base = results[name], results[ref]
+    diff = max(float(np.max(np.abs(np.asarray(getattr(r, f))[ok] / np.asarray(
+        getattr(base, f))[ok] - 1))) for f in _FIELDS)
+    it = np.asarray(r.iterations)
+    return dict(
+        wall_s=w.tolist(), cpu_s=c.tolist(), points_per_s=n / float(np.median(w)),
+        speedup_wall_median=float(np.median(xw)), speedup_wall_min=float(np.min(xw)),
+        speedup_wall_max=float(np.max(xw)), speedup_cpu_median=float(np.median(xc)),
+        cpu_us_per_point=float(np.median(c)) / n * 1e6, diff=diff,
+        converged=int(np.sum(np.asarray(r.converged))), iterations_mean=float(it.mean()),
+        iterations_max=int(it.max()))
+
+
 def _undone(ctx, times, results, ok, n):
-    """Round 9's changes, each undone: the variant's time over the engine's per round (what
-    the change bought), its CPU ratio, and its max relative difference from the engine."""
-    ew = np.array([t[0] for t in times[ENGINE]])
-    ec = np.array([t[1] for t in times[ENGINE]])
-    eng = results[ENGINE]
-    fields = ("gain", "efficiency", "floquet_modulus", "work_motor_positive")
+    """Round 9's changes, each undone, against the engine (`_measured` with `undone`)."""
     out = {}
     for name in UNDONE:
-        w = np.array([t[0] for t in times[name]])
-        c = np.array([t[1] for t in times[name]])
-        r = results[name]
-        diff = max(float(np.max(np.abs(np.asarray(getattr(r, f))[ok] / np.asarray(
-            getattr(eng, f))[ok] - 1))) for f in fields)
-        it = np.asarray(r.iterations)
-        out[name] = d = dict(
-            wall_s=w.tolist(), cpu_s=c.tolist(), points_per_s=n / float(np.median(w)),
-            speedup_wall_median=float(np.median(w / ew)), speedup_wall_min=float(np.min(w / ew)),
-            speedup_wall_max=float(np.max(w / ew)), speedup_cpu_median=float(np.median(c / ec)),
-            cpu_us_per_point=float(np.median(c)) / n * 1e6, max_rel_diff_from_engine=diff,
-            converged=int(np.sum(np.asarray(r.converged))), iterations_mean=float(it.mean()),
-            iterations_max=int(it.max()))
+        out[name] = d = _measured(name, ENGINE, times, results, ok, n, undone=True)
+        d["max_rel_diff_from_engine"] = d.pop("diff")
         ctx.log(f"W2R: {name}: the change buys x{d['speedup_wall_median']:.2f} wall "
                 f"[{d['speedup_wall_min']:.2f}-{d['speedup_wall_max']:.2f}], "
-                f"x{d['speedup_cpu_median']:.2f} CPU; diff {diff:.1e}")
+                f"x{d['speedup_cpu_median']:.2f} CPU; diff {d['max_rel_diff_from_engine']:.1e}")
     return out
 
 

@@ -182,7 +182,7 @@ def _start_jacobian(fn, x0):
     1)`, as ONE `lax.map`: the integration is traced and compiled once for all of them (and once
     more in Broyden's loop), not `n + 1` times. A `vmap` over the `n + 1` points, as before,
     gives bitwise the same numbers, but under the batch's `vmap` it puts the small axis
-    innermost: the whole W2 solve was 1.19-1.34x slower with it (`python -m benchmarks --only
+    innermost: the whole W2 solve was 1.19-1.36x slower with it (`python -m benchmarks --only
     W2R`, benchmarks/README.md, round 9). Forward mode through the scan (the exact
     Jacobian) cost about ten residuals, because XLA computes each carried tangent in its own
     fusion, every one repeating the primal stage chain; the solve is 1.3x faster with
@@ -201,7 +201,7 @@ def _small_inverse(m):
     """The inverse of a small matrix: for 1 x 1 to 3 x 3 by its adjugate and determinant.
 
     Elementwise arithmetic, so that under `vmap` it fuses with the rest of the solve:
-    `jnp.linalg.inv` calls LAPACK once per matrix, and the whole W2 solve was 1.14-1.15x
+    `jnp.linalg.inv` calls LAPACK once per matrix, and the whole W2 solve was 1.14-1.16x
     slower with it (`python -m benchmarks --only W2R`, benchmarks/README.md, round 9). A
     singular matrix gives non-finite entries, as LAPACK's would, and the point is flagged
     `non_finite`. Broyden only needs the start inverse approximately: the root is set by the
