@@ -11,7 +11,7 @@ real step count:
   iteration, i.e. the while body counted once, and the observables pass):
   `whole = W1 + (steps - 1) (W2 - W1)`;
 - one Broyden iteration alone: one residual evaluation (a half-period integration of the
-  shooting states), through the private `springwing_jax._steady._residual`:
+  shooting states), through the private `springwing_jax._residual.residual`:
   `iter = I1 + (steps - 1) (I2 - I1)`. The rank-one update (about 40 flops) is left out.
 
 Broyden's start Jacobian evaluates its `n + 1` residuals (`n` unknowns) in a `lax.map`, a loop
@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 
 import springwing_jax as sw
-from springwing_jax import _steady
+from springwing_jax import _residual
 
 
 @contextlib.contextmanager
@@ -66,7 +66,7 @@ def loop_counting_check():
 
 
 def _iteration(model, x, config):
-    return _steady._residual(model.canonical(), x, config.steps, model.solve_drive)
+    return _residual.residual(model.canonical(), x, config.steps, model.solve_drive)
 
 
 def _pieces(small, x, config, unroll, compiled):

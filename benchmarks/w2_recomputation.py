@@ -46,7 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
-from springwing_jax import _floquet, _flow, _integrate, _observables, _steady
+from springwing_jax import _floquet, _flow, _integrate, _observables, _residual, _steady
 
 from ._harness import target
 from ._problems import CONFIG, efficiency_map, nondimensional_model, on_accelerator
@@ -183,8 +183,8 @@ def _fresh_solve(options):
 
 
 def _residual_fn():
-    return jax.vmap(lambda m, z: _steady._residual(m.canonical(), z, CONFIG.steps,
-                                                   m.solve_drive))
+    return jax.vmap(lambda m, z: _residual.residual(m.canonical(), z, CONFIG.steps,
+                                                     m.solve_drive))
 
 
 def _start(n):

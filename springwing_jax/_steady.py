@@ -31,9 +31,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_derivatives import SymbolicZero
 
-from ._canonical import ANGLE, VELOCITY, CanonicalOscillator
-from ._flow import first_harmonic, half_period
+from ._canonical import CanonicalOscillator
+from ._residual import FIELDS, residual, residual_jacobians
 from ._tracing import anchor, carried_like
 from .models._base import require_point
 
@@ -149,17 +150,6 @@ def _harmonic_balance(osc, solve_drive):
         z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta * gain)
     psi = jnp.angle(unit_force / z)
     return jnp.pi / 2 - psi, gain, drive
-
-
-def _residual(osc, x, steps, solve_drive):
-    """Half-wave periodicity residual of the shooting unknowns `x = (tau0, p0[, drive])`."""
-    o = osc.with_drive(x[2]) if solve_drive else osc
-    y1 = half_period(o, x[0], x[1], steps)
-    r = [y1[ANGLE] + x[1], y1[VELOCITY]]
-    if solve_drive:
-        alpha, beta = first_harmonic(y1)
-        r.append(jnp.sqrt(alpha**2 + beta**2) - 1)
-    return jnp.stack(r)
 
 
 class _BroydenState(eqx.Module):
@@ -281,29 +271,32 @@ def _shoot(osc, config, solve_drive):
     """Shooting unknowns of the orbit, from the harmonic-balance start; `(x, aux)`."""
     tau0, p0, drive = _harmonic_balance(osc, solve_drive)
     x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
-    return _broyden(lambda x: _residual(osc, x, config.steps, solve_drive), x0, config)
+    return _broyden(lambda x: residual(osc, x, config.steps, solve_drive), x0, config)
 
 
-@_shoot.defjvp
 def _shoot_jvp(config, solve_drive, primals, tangents):
     """Implicit function theorem at the orbit: `dx = -J^-1 (dr/dosc) dosc`.
 
-    `J` is the exact Jacobian of the residual at the root (one forward-mode pass; Broyden's
-    approximation is not used for derivatives), so the derivative costs that and one extra
-    tangent through the half period (and, in reverse mode, its transpose); the solver's
+    `J = dr/dx` and `dr/dosc` are the residual's exact Jacobians at the root
+    (`residual_jacobians`: one integration of the orbit with a tangent per column; Broyden's
+    approximation is not used for derivatives), taken by the fields whose tangent is not
+    symbolically zero only. Both depend on the primal alone, so the tangent is a small
+    matrix-vector product: reverse mode transposes that, not an integration, and the solver's
     iterations are never differentiated.
     """
     (osc,), (dosc,) = primals, tangents
     # `_shoot` itself: differentiating this rule again (Hessians) applies the same rule to `x`
     # instead of differentiating the solver's iterations.
     x, aux = _shoot(osc, config, solve_drive)
-    # The Jacobian must not depend on the tangent (reverse mode transposes the solve in `dr`
-    # only), hence its own forward-mode pass.
-    jac = jax.jacfwd(lambda z: _residual(osc, z, config.steps, solve_drive))(x)
-    _, dr = jax.jvp(lambda o: _residual(o, x, config.steps, solve_drive), (osc,), (dosc,))
+    live = tuple(f for f in FIELDS if not isinstance(getattr(dosc, f), SymbolicZero))
+    jac, columns = residual_jacobians(osc, x, config.steps, solve_drive, live)
+    dr = sum((column * getattr(dosc, f) for f, column in columns.items()), jnp.zeros_like(x))
     dx = -_small_inverse(jac) @ dr
     zeros = jax.tree.map(_zero_tangent, aux)
     return (x, aux), (dx, zeros)
+
+
+_shoot.defjvp(_shoot_jvp, symbolic_zeros=True)
 
 
 def _zero_tangent(a):
