@@ -10,8 +10,14 @@
   from the persistent cache the CLI enables (warm cache).
 
 Targets: gradient <= 3x forward; cold `springwing point` < 3 s with a warm cache.
+
+Also, on the non-dimensional family: round 10's change undone (`ROUND9_RULE`), the shooting
+solve's derivative rule as round 9 had it (the Jacobian at the root by `jax.jacfwd` of the
+residual, the parameters' tangent by `jax.jvp` through the integration, which reverse mode
+transposes), its `jax.grad` compiled beside the engine's and timed interleaved with it.
 """
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -24,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
+from springwing_jax import _residual, _steady
 
 from ._harness import compile_jit, max_or_none, row, target, time_warm
 from ._problems import (
@@ -43,6 +50,7 @@ GPU_BATCH = 65536
 QUICK_BATCH = 512  # = the W2 --quick map, so its forward solve is compiled already
 FD_POINTS = 16
 FD_STEP = 1e-5
+UNDONE_ROUNDS = 7
 
 
 def _field(model):
@@ -107,6 +115,56 @@ def _bench_family(ctx, label, model, n):
     )
 
 
+def _round9_rule(config, solve_drive, primals, tangents):
+    """The shooting solve's derivative rule of round 9: `dx = -J^-1 dr`, `J` by `jax.jacfwd`
+    of the residual at the root, `dr` by `jax.jvp` through the half period (its tangents
+    instantiated: registered without symbolic zeros)."""
+    (osc,), (dosc,) = primals, tangents
+    x, aux = _steady._shoot(osc, config, solve_drive)
+    jac = jax.jacfwd(lambda z: _residual.residual(osc, z, config.steps, solve_drive))(x)
+    _, dr = jax.jvp(lambda o: _residual.residual(o, x, config.steps, solve_drive),
+                    (osc,), (dosc,))
+    dx = -_steady._small_inverse(jac) @ dr
+    return (x, aux), (dx, jax.tree.map(_steady._zero_tangent, aux))
+
+
+@contextlib.contextmanager
+def round9_rule():
+    """Trace (and so compile) under the round-9 rule; the engine's rule is restored after."""
+    saved = _steady._shoot.jvp, _steady._shoot.symbolic_zeros
+    _steady._shoot.defjvp(_round9_rule)
+    try:
+        yield
+    finally:
+        _steady._shoot.jvp, _steady._shoot.symbolic_zeros = saved
+
+
+def _undone(ctx, model, n):
+    """The engine's `jax.grad` against round 9's rule (`round9_rule`), interleaved."""
+    ctx.log(f"W4: round 10 undone (round 9's derivative rule), {n} points: compiling ...")
+    engine, _ = compile_jit(jax.jit(jax.vmap(gradient)), model)
+    with round9_rule():
+        undone, _ = compile_jit(jax.jit(jax.vmap(lambda m: gradient(m))), model)
+    values = [np.asarray(jax.block_until_ready(f(model))) for f in (engine, undone)]
+    rounds = ctx.repeats if ctx.quick else UNDONE_ROUNDS
+    ratios = []
+    for _ in range(rounds):
+        t = []
+        for f in (engine, undone):
+            t0 = time.perf_counter()
+            jax.block_until_ready(f(model))
+            t.append(time.perf_counter() - t0)
+        ratios.append(t[1] / t[0])
+    ok = np.isfinite(values[0]) & np.isfinite(values[1])
+    scale = np.maximum(np.abs(values[0]), 1e-2 * np.nanmax(np.abs(values[0])))
+    out = dict(rounds=rounds, ratio_median=float(np.median(ratios)),
+               ratio_min=float(np.min(ratios)), ratio_max=float(np.max(ratios)),
+               max_rel_diff=max_or_none(np.abs(values[1] - values[0])[ok] / scale[ok]))
+    ctx.log(f"W4: round 9's rule: its grad x{out['ratio_median']:.2f} the engine's "
+            f"[{out['ratio_min']:.2f}-{out['ratio_max']:.2f}], diff {out['max_rel_diff']:.1e}")
+    return out
+
+
 def _point_compile_time():
     m = sw.NondimensionalSeries(jnp.asarray(3.0), jnp.asarray(1.1), jnp.asarray(0.1))
     fn = jax.jit(lambda x: sw.solve_point(x, CONFIG))  # a new function: nothing cached
@@ -149,8 +207,10 @@ def run(ctx):
         grid = paper_grid()
         families.append(("W1 grid d eta/d k", series_model(grid), len(grid["inertia"])))
     rows, details, targets = [], {}, []
+    res_nd = None
     for label, model, count in families:
         res, acc = _bench_family(ctx, label, model, count)
+        res_nd = res_nd or res
         fwd = res["forward"]["timing"]["median_s"]
         for name in ("forward", "grad", "jvp"):
             t = res[name]["timing"]["median_s"]
@@ -170,6 +230,14 @@ def run(ctx):
                               acc["grad_vs_fd"] is not None and acc["grad_vs_fd"] <= 1e-5,
                               f"a check of our own, not the issue's: central FD of the engine, "
                               f"relative step {FD_STEP:g}"))
+
+    details["round10_undone"] = u = _undone(ctx, nd, n)
+    rows.append(row(NAME, "non-dimensional series d eta/d K_hat: grad, round 10 undone "
+                          "(round 9's derivative rule)", points=n,
+                    seconds=u["ratio_median"] * res_nd["grad"]["timing"]["median_s"],
+                    note=f"x{u['ratio_median']:.2f} [{u['ratio_min']:.2f}-"
+                         f"{u['ratio_max']:.2f}] the engine's grad, interleaved; diff "
+                         f"{u['max_rel_diff']:.1e}", **u))
 
     ctx.log("W4: compile time of the point function ...")
     details["point_compile"] = _point_compile_time()
