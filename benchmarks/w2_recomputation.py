@@ -23,6 +23,8 @@ inverse by `jnp.linalg.inv` (a LAPACK call per point) instead of the elementwise
 products as batched `dot`s instead of explicit sums; the observables pass stacking all its states
 at the nodes instead of the two that the rectified work needs; and all four at once (round 8's
 engine). Each is reported as the variant's time over the engine's: what the change bought.
+Round 10's change to the forward solve is undone in the same rounds: the rectified work's roots
+by 4 Newton steps instead of 2.
 
 Then the measurements of what bounds the scan (`profile`): the CPU time per point per
 Runge-Kutta step of one vmapped residual (the shooting half period) against the batch size,
@@ -46,7 +48,15 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
-from springwing_jax import _floquet, _flow, _integrate, _observables, _residual, _steady
+from springwing_jax import (
+    _floquet,
+    _flow,
+    _integrate,
+    _observables,
+    _rectified,
+    _residual,
+    _steady,
+)
 
 from ._harness import target
 from ._problems import CONFIG, efficiency_map, nondimensional_model, on_accelerator
@@ -171,6 +181,9 @@ UNDONE = {
 }
 UNDONE["all four undone (round 8's engine)"] = dict(
     attrs=sum((v["attrs"] for v in UNDONE.values()), ()))
+# Round 10's change to the forward solve, undone the same way (not part of round 8's engine).
+UNDONE["undone (round 10): the rectified work's roots by 4 Newton steps, not 2"] = dict(
+    attrs=((_rectified, "_ROOT_NEWTON", 4),))
 for _v in UNDONE.values():
     _v["options"] = VECTOR_512
 
@@ -389,7 +402,7 @@ def _measured(name, ref, times, results, ok, n, *, undone=False):
 
 
 def _undone(ctx, times, results, ok, n):
-    """Round 9's changes, each undone, against the engine (`_measured` with `undone`)."""
+    """Rounds 9 and 10: each change undone, against the engine (`_measured` with `undone`)."""
     out = {}
     for name in UNDONE:
         out[name] = d = _measured(name, ENGINE, times, results, ok, n, undone=True)

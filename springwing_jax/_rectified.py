@@ -18,10 +18,13 @@ from ._tracing import anchor, carried_like
 # Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
 # < 2e-12 against 5 at the default 16 steps (3 points: up to 5e-9), on W1 and W2 points.
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
-# Newton steps per root of a power factor on an interval's interpolant (quadratic from a
-# linear-interpolation start: 1e-3 -> 1e-6 -> 1e-12 of the step; the work's error is the
-# square of the root's).
-_ROOT_NEWTON = 4
+# Newton steps per root of a power factor on an interval's interpolant: quadratic from a
+# linear-interpolation start (1e-3 -> 1e-6 -> 1e-12 of the step), and the work's error is the
+# square of the root's. 2 steps give the efficiency and the rectified work of 6 to 1e-14
+# relative (`tests/test_rectified.py`: 20,000 random points of each model, in wide boxes and
+# random units; that test fails with 1 step). 2 instead of round 9's 4 made the W2 solve
+# faster (benchmarks/README.md, round 10).
+_ROOT_NEWTON = 2
 
 
 def _hermite5(h, p0, v0, a0, p1, v1, a1):
