@@ -22,8 +22,9 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
 # linear-interpolation start (1e-3 -> 1e-6 -> 1e-12 of the step), and the work's error is the
 # square of the root's. 2 steps give the efficiency and the rectified work of 6 to 1e-14
 # relative (`tests/test_rectified.py`: 20,000 random points of each model, in wide boxes and
-# random units; that test fails with 1 step). 2 instead of round 9's 4 made the W2 solve
-# faster (benchmarks/README.md, round 10).
+# random units; that test fails with 1 step). 2 instead of round 9's 4 is less work, but the W2
+# solve's time changed within the noise (W2R: x0.98 wall, x1.03 CPU; benchmarks/README.md,
+# round 10).
 _ROOT_NEWTON = 2
 
 
