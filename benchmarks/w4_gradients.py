@@ -11,10 +11,12 @@
 
 Targets: gradient <= 3x forward; cold `springwing point` < 3 s with a warm cache.
 
-Also, on the non-dimensional family: round 10's change undone (`ROUND9_RULE`), the shooting
-solve's derivative rule as round 9 had it (the Jacobian at the root by `jax.jacfwd` of the
-residual, the parameters' tangent by `jax.jvp` through the integration, which reverse mode
-transposes), its `jax.grad` compiled beside the engine's and timed interleaved with it.
+Also, on the non-dimensional family: round 10's changes to the derivatives undone one at a
+time (`UNDONE`), each `jax.grad` compiled beside the engine's and timed interleaved with it:
+the shooting solve's derivative rule as round 9 had it (`round9_rule`: the Jacobian at the root
+by `jax.jacfwd` of the residual, the parameters' tangent by `jax.jvp` through the integration,
+which reverse mode transposes), and the rectified work's sensitivity sums carried as real
+arrays instead of complex pairs (`real_sensitivity_sums`).
 """
 
 import contextlib
@@ -30,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
-from springwing_jax import _residual, _steady
+from springwing_jax import _rectified, _residual, _steady
 
 from ._harness import compile_jit, max_or_none, row, target, time_warm
 from ._problems import (
@@ -139,29 +141,51 @@ def round9_rule():
         _steady._shoot.jvp, _steady._shoot.symbolic_zeros = saved
 
 
+@contextlib.contextmanager
+def real_sensitivity_sums():
+    """Trace with the rectified work's sensitivity sums carried as real arrays (round 9), not
+    in complex pairs."""
+    saved = _rectified._pack, _rectified._unpack
+    _rectified._pack, _rectified._unpack = tuple, lambda z, n: tuple(z)[:n]
+    try:
+        yield
+    finally:
+        _rectified._pack, _rectified._unpack = saved
+
+
+# Round 10's changes to the derivatives, each undone: `(name, context to trace under)`.
+UNDONE = (
+    ("round 9's derivative rule of the shooting solve", round9_rule),
+    ("the rectified work's sensitivity sums as real arrays", real_sensitivity_sums),
+)
+
+
 def _undone(ctx, model, n):
-    """The engine's `jax.grad` against round 9's rule (`round9_rule`), interleaved."""
-    ctx.log(f"W4: round 10 undone (round 9's derivative rule), {n} points: compiling ...")
-    engine, _ = compile_jit(jax.jit(jax.vmap(gradient)), model)
-    with round9_rule():
-        undone, _ = compile_jit(jax.jit(jax.vmap(lambda m: gradient(m))), model)
-    values = [np.asarray(jax.block_until_ready(f(model))) for f in (engine, undone)]
+    """The engine's `jax.grad` against each of `UNDONE`, compiled in this process and timed
+    interleaved with it: `variant / engine` per round (what the change bought)."""
+    ctx.log(f"W4: round 10's changes undone, {n} points: compiling ...")
+    fns = [compile_jit(jax.jit(jax.vmap(gradient)), model)[0]]
+    for _, undone in UNDONE:
+        with undone():  # a new function object: traced under the change undone
+            fns.append(compile_jit(jax.jit(jax.vmap(lambda m: gradient(m))), model)[0])
+    values = [np.asarray(jax.block_until_ready(f(model))) for f in fns]
     rounds = ctx.repeats if ctx.quick else UNDONE_ROUNDS
-    ratios = []
+    times = [[] for _ in fns]
     for _ in range(rounds):
-        t = []
-        for f in (engine, undone):
+        for f, t in zip(fns, times):
             t0 = time.perf_counter()
             jax.block_until_ready(f(model))
             t.append(time.perf_counter() - t0)
-        ratios.append(t[1] / t[0])
-    ok = np.isfinite(values[0]) & np.isfinite(values[1])
     scale = np.maximum(np.abs(values[0]), 1e-2 * np.nanmax(np.abs(values[0])))
-    out = dict(rounds=rounds, ratio_median=float(np.median(ratios)),
-               ratio_min=float(np.min(ratios)), ratio_max=float(np.max(ratios)),
-               max_rel_diff=max_or_none(np.abs(values[1] - values[0])[ok] / scale[ok]))
-    ctx.log(f"W4: round 9's rule: its grad x{out['ratio_median']:.2f} the engine's "
-            f"[{out['ratio_min']:.2f}-{out['ratio_max']:.2f}], diff {out['max_rel_diff']:.1e}")
+    out = {}
+    for (name, _), v, t in zip(UNDONE, values[1:], times[1:]):
+        ratios = np.array(t) / np.array(times[0])
+        ok = np.isfinite(values[0]) & np.isfinite(v)
+        out[name] = d = dict(rounds=rounds, ratio_median=float(np.median(ratios)),
+                             ratio_min=float(np.min(ratios)), ratio_max=float(np.max(ratios)),
+                             max_rel_diff=max_or_none(np.abs(v - values[0])[ok] / scale[ok]))
+        ctx.log(f"W4: {name}: its grad x{d['ratio_median']:.2f} the engine's "
+                f"[{d['ratio_min']:.2f}-{d['ratio_max']:.2f}], diff {d['max_rel_diff']:.1e}")
     return out
 
 
@@ -231,13 +255,13 @@ def run(ctx):
                               f"a check of our own, not the issue's: central FD of the engine, "
                               f"relative step {FD_STEP:g}"))
 
-    details["round10_undone"] = u = _undone(ctx, nd, n)
-    rows.append(row(NAME, "non-dimensional series d eta/d K_hat: grad, round 10 undone "
-                          "(round 9's derivative rule)", points=n,
-                    seconds=u["ratio_median"] * res_nd["grad"]["timing"]["median_s"],
-                    note=f"x{u['ratio_median']:.2f} [{u['ratio_min']:.2f}-"
-                         f"{u['ratio_max']:.2f}] the engine's grad, interleaved; diff "
-                         f"{u['max_rel_diff']:.1e}", **u))
+    details["round10_undone"] = undone = _undone(ctx, nd, n)
+    for name, u in undone.items():
+        rows.append(row(NAME, f"non-dimensional series d eta/d K_hat: grad, undone: {name}",
+                        points=n, seconds=u["ratio_median"] * res_nd["grad"]["timing"]["median_s"],
+                        note=f"x{u['ratio_median']:.2f} [{u['ratio_min']:.2f}-"
+                             f"{u['ratio_max']:.2f}] the engine's grad, interleaved; diff "
+                             f"{u['max_rel_diff']:.1e}", **u))
 
     ctx.log("W4: compile time of the point function ...")
     details["point_compile"] = _point_compile_time()

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._canonical import ANGLE, VELOCITY
+from ._integrate import _pack, _unpack
 from ._tracing import anchor, carried_like
 
 # Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
@@ -189,7 +190,7 @@ def _rectified_jvp(primals, tangents):
         f1, f2 = _factors(theta, s)
         return f1 * f2
 
-    def node(sens, x):
+    def node(sums, x):
         e, xg, wg = x  # piece ends as one-hot combinations of (lo, hi, h): no dynamic indexing
         left = e[0] * lo + e[1] * hi
         right = e[2] * lo + e[3] * hi + e[4] * h
@@ -198,10 +199,17 @@ def _rectified_jvp(primals, tangents):
         # Every interval's power depends on its own row of `params` only: one pullback gives
         # all the elementwise derivatives.
         (grads,) = pullback((wg * half) * (value > 0).astype(value.dtype))
-        return jax.tree.map(jnp.add, sens, grads), None
+        return tuple(a + b for a, b in zip(sums, _pack(tuple(jax.tree.leaves(grads))))), None
 
+    # The sums are carried in complex pairs, as the integrator's states are (`_integrate.py`):
+    # XLA:CPU computes each carried array in its own loop fusion, and each repeats the chain of
+    # the node's power and its pullback, so pairs halve that repetition. With real sums W4's
+    # gradient was 1.06-1.13x slower (`python -m benchmarks --only W4`; benchmarks/README.md,
+    # round 10); the results differ in the last digits (1.4e-14).
     ref = anchor(params, xs)  # sums start traced like the terms (`_tracing.py`)
-    zeros = jax.tree.map(lambda u: carried_like(jnp.zeros_like(u), ref), params)
-    sens, _ = jax.lax.scan(node, zeros, xs)
+    leaves, treedef = jax.tree.flatten(params)
+    zeros = _pack(tuple(carried_like(jnp.zeros_like(u), ref) for u in leaves))
+    sums, _ = jax.lax.scan(node, zeros, xs)
+    sens = jax.tree.unflatten(treedef, _unpack(sums, len(leaves)))
     rows = sum(jax.tree.leaves(jax.tree.map(jnp.multiply, sens, dparams)))
     return out, _sum_rows(rows)
