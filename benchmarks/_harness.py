@@ -58,6 +58,27 @@ def time_warm(compiled, *args, repeats):
     return out, dict(median_s=med, times_s=times, cores_busy=sum(cpu) / sum(times))
 
 
+def time_interleaved(compiled, *args, repeats):
+    """`time_warm` of several compiled functions of the same `args` (a dict name -> function),
+    their calls interleaved round by round, so that a host whose speed drifts shifts them
+    alike: `{name: (value, timing)}`, each timing also with `ratio_to_first`, the median over
+    the rounds of this function's time over the first function's in the same round."""
+    outs = {k: jax.block_until_ready(c(*args)) for k, c in compiled.items()}
+    times = {k: [] for k in compiled}
+    cpu = {k: [] for k in compiled}
+    for _ in range(repeats):
+        for k, c in compiled.items():
+            c0, t0 = cpu_seconds(), time.perf_counter()
+            jax.block_until_ready(c(*args))
+            times[k].append(time.perf_counter() - t0)
+            cpu[k].append(cpu_seconds() - c0)
+    first = times[next(iter(compiled))]
+    return {k: (outs[k], dict(
+        median_s=statistics.median(t), times_s=t, cores_busy=sum(cpu[k]) / sum(t),
+        ratio_to_first=statistics.median([a / b for a, b in zip(t, first)])))
+        for k, t in times.items()}
+
+
 def rel_err(value, ref):
     """Elementwise |value / ref - 1|; NaN (a failed or missing value) becomes inf."""
     value = np.asarray(value, dtype=float)

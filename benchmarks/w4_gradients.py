@@ -2,7 +2,9 @@
 
 - `jax.grad` and `jax.jvp` of the dynamic efficiency with respect to the stiffness, per point,
   relative to the forward solve, each as `jit(vmap(...))` over a batch: non-dimensional series
-  points (d eta / d K_hat; the W2 box) and the dimensional W1 grid (d eta / d k). Their
+  points (d eta / d K_hat; the W2 box) and the dimensional W1 grid (d eta / d k). The three
+  are timed interleaved, round by round (at least `ROUNDS`), and each ratio to the forward
+  solve is the median of the rounds' ratios: a host whose speed drifts shifts them alike. Their
   accuracy is checked against central finite differences of the engine's forward solve.
 - Compile time of the point function (`solve_point` for one scalar point under `jax.jit`).
 - Cold start of `springwing point` as a subprocess, twice, with a fresh temporary
@@ -34,7 +36,7 @@ import numpy as np
 import springwing_jax as sw
 from springwing_jax import _rectified, _residual, _steady
 
-from ._harness import compile_jit, max_or_none, row, target, time_warm
+from ._harness import compile_jit, max_or_none, row, target, time_interleaved
 from ._problems import (
     CONFIG,
     batch_size,
@@ -53,6 +55,7 @@ QUICK_BATCH = 512  # = the W2 --quick map, so its forward solve is compiled alre
 FD_POINTS = 16
 FD_STEP = 1e-5
 UNDONE_ROUNDS = 7
+ROUNDS = 9  # interleaved rounds of forward, grad and jvp (at least; `--repeats` more)
 
 
 def _field(model):
@@ -89,13 +92,14 @@ def _bench_family(ctx, label, model, n):
     # W1 or W2 already compiled, its compile time here is the in-memory cache's.
     fns = dict(forward=solve_batch, grad=jax.jit(jax.vmap(gradient)),
                jvp=jax.jit(jax.vmap(tangent)))
-    out, compiled_fns = {}, {}
+    compiled_fns, ctimes = {}, {}
     for name, fn in fns.items():
         ctx.log(f"W4: {label}: {name} over {n} points: compiling ...")
-        compiled, ctime = compile_jit(fn, model)
-        value, timing = time_warm(compiled, model, repeats=ctx.repeats)
-        out[name] = dict(value=value, compile=ctime, timing=timing)
-        compiled_fns[name] = compiled
+        compiled_fns[name], ctimes[name] = compile_jit(fn, model)
+    # Interleaved, so that the ratios to the forward solve hold on a host whose speed drifts.
+    timed = time_interleaved(compiled_fns, model, repeats=max(ctx.repeats, ROUNDS))
+    out = {name: dict(value=timed[name][0], compile=ctimes[name], timing=timed[name][1])
+           for name in fns}
     # Central finite differences of the forward solve (relative step), every point, reusing
     # the compiled forward function.
     k = np.asarray(getattr(model, _field(model)))
@@ -235,19 +239,19 @@ def run(ctx):
     for label, model, count in families:
         res, acc = _bench_family(ctx, label, model, count)
         res_nd = res_nd or res
-        fwd = res["forward"]["timing"]["median_s"]
         for name in ("forward", "grad", "jvp"):
             t = res[name]["timing"]["median_s"]
+            x = res[name]["timing"]["ratio_to_first"]
             rows.append(row(NAME, f"{label}: {name}", points=count, seconds=t,
-                            ratio=None, note=f"{t / fwd:.2f}x forward",
-                            cost_vs_forward=t / fwd, compile_s=res[name]["compile"]["total_s"],
+                            ratio=None, note=f"{x:.2f}x forward (interleaved)",
+                            cost_vs_forward=x, compile_s=res[name]["compile"]["total_s"],
                             cores_busy=res[name]["timing"]["cores_busy"]))
         details[label] = dict(
             accuracy=acc,
             compile={k: v["compile"] for k, v in res.items()},
             timing={k: v["timing"] for k, v in res.items()},
         )
-        g = res["grad"]["timing"]["median_s"] / fwd
+        g = res["grad"]["timing"]["ratio_to_first"]
         targets.append(target(f"W4 gradient cost / forward ({label})", "<= 3x", g, g <= 3))
         targets.append(target(f"W4 gradient vs finite differences ({label}), max rel",
                               "<= 1e-5", acc["grad_vs_fd"],
