@@ -204,8 +204,8 @@ def _rectified_jvp(primals, tangents):
     # The sums are carried in complex pairs, as the integrator's states are (`_integrate.py`):
     # XLA:CPU computes each carried array in its own loop fusion, and each repeats the chain of
     # the node's power and its pullback, so pairs halve that repetition. With real sums W4's
-    # gradient was 1.06-1.13x slower (`python -m benchmarks --only W4`; benchmarks/README.md,
-    # round 10); the results differ in the last digits (1.4e-14).
+    # gradient was x1.01-1.09 slower (medians of four runs of `python -m benchmarks`, W4;
+    # benchmarks/README.md, round 10); the results differ in the last digits (1.4e-14).
     ref = anchor(params, xs)  # sums start traced like the terms (`_tracing.py`)
     leaves, treedef = jax.tree.flatten(params)
     zeros = _pack(tuple(carried_like(jnp.zeros_like(u), ref) for u in leaves))
