@@ -58,25 +58,36 @@ def time_warm(compiled, *args, repeats):
     return out, dict(median_s=med, times_s=times, cores_busy=sum(cpu) / sum(times))
 
 
+def time_rounds(compiled, args, rounds, calls=1):
+    """Interleaved wall and CPU times: `times[name] = [(wall, cpu), ...]` per round, each the
+    mean of `calls` calls; `args[name]` are the arguments of `compiled[name]`. Calling the
+    functions in turn, round by round, makes a host whose speed drifts shift them alike."""
+    times = {k: [] for k in compiled}
+    for _ in range(rounds):
+        for k, c in compiled.items():
+            t0, c0 = time.perf_counter(), cpu_seconds()
+            for _ in range(calls):
+                jax.block_until_ready(c(*args[k]))
+            times[k].append(((time.perf_counter() - t0) / calls,
+                             (cpu_seconds() - c0) / calls))
+    return times
+
+
 def time_interleaved(compiled, *args, repeats):
     """`time_warm` of several compiled functions of the same `args` (a dict name -> function),
-    their calls interleaved round by round, so that a host whose speed drifts shifts them
-    alike: `{name: (value, timing)}`, each timing also with `ratio_to_first`, the median over
-    the rounds of this function's time over the first function's in the same round."""
+    timed by `time_rounds`: `{name: (value, timing)}`, each timing also with `ratio_to_first`,
+    the median over the rounds of this function's time over the first function's in the same
+    round."""
     outs = {k: jax.block_until_ready(c(*args)) for k, c in compiled.items()}
-    times = {k: [] for k in compiled}
-    cpu = {k: [] for k in compiled}
-    for _ in range(repeats):
-        for k, c in compiled.items():
-            c0, t0 = cpu_seconds(), time.perf_counter()
-            jax.block_until_ready(c(*args))
-            times[k].append(time.perf_counter() - t0)
-            cpu[k].append(cpu_seconds() - c0)
-    first = times[next(iter(compiled))]
-    return {k: (outs[k], dict(
-        median_s=statistics.median(t), times_s=t, cores_busy=sum(cpu[k]) / sum(t),
-        ratio_to_first=statistics.median([a / b for a, b in zip(t, first)])))
-        for k, t in times.items()}
+    times = time_rounds(compiled, {k: args for k in compiled}, repeats)
+    first = [w for w, _ in times[next(iter(compiled))]]
+    out = {}
+    for k, rounds in times.items():
+        wall, cpu = [w for w, _ in rounds], [c for _, c in rounds]
+        out[k] = (outs[k], dict(
+            median_s=statistics.median(wall), times_s=wall, cores_busy=sum(cpu) / sum(wall),
+            ratio_to_first=statistics.median([a / b for a, b in zip(wall, first)])))
+    return out
 
 
 def rel_err(value, ref):

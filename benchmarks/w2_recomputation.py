@@ -58,7 +58,7 @@ from springwing_jax import (
     _steady,
 )
 
-from ._harness import target
+from ._harness import target, time_rounds
 from ._problems import CONFIG, efficiency_map, nondimensional_model, on_accelerator
 
 NAME = "W2R"
@@ -221,20 +221,6 @@ def _model(quick, n=None):
     return nondimensional_model(fields)
 
 
-def _time_rounds(compiled, args, rounds, calls=1):
-    """Interleaved wall and CPU times: `times[name] = [(wall, cpu), ...]` per round, each the
-    mean of `calls` calls; `args[name]` are the arguments of `compiled[name]`."""
-    times = {k: [] for k in compiled}
-    for _ in range(rounds):
-        for k, c in compiled.items():
-            t0, c0 = time.perf_counter(), time.process_time()
-            for _ in range(calls):
-                jax.block_until_ready(c(*args[k]))
-            times[k].append(((time.perf_counter() - t0) / calls,
-                             (time.process_time() - c0) / calls))
-    return times
-
-
 def _trivial_scan(m, z):
     """The residual's scan shape (4 carried states, 16 steps) with a trivial body."""
     o = m.canonical()
@@ -286,7 +272,7 @@ def profile(ctx, rounds):
                 ctx.log(f"W2R profile: {name}, batch {b}: max abs diff from baseline "
                         f"{float(np.max(np.abs(out - ref[b]))):.1e}")
     ctx.log(f"W2R profile: timing {len(compiled)} residual forms x {rounds} rounds ...")
-    times = _time_rounds(compiled, args, rounds, calls=3)
+    times = time_rounds(compiled, args, rounds, calls=3)
     out = {}
     for (name, b), t in times.items():
         cpu = float(np.median([c for _, c in t]))
@@ -315,7 +301,7 @@ def parts(ctx, model, rounds, whole):
     for k, c in compiled.items():
         jax.block_until_ready(c(*fns[k][1]))
     ctx.log(f"W2R parts: timing {len(compiled)} parts x {rounds} rounds ...")
-    times = _time_rounds(compiled, {k: a for k, (_, a) in fns.items()}, rounds)
+    times = time_rounds(compiled, {k: a for k, (_, a) in fns.items()}, rounds)
     it = np.asarray(ss.iterations)
     return dict(cpu_us_per_point={k: float(np.median([c for _, c in t])) / n * 1e6
                                   for k, t in times.items()},
@@ -342,7 +328,7 @@ def run(ctx):
     base = results[base_name]
     ok = np.asarray(base.converged)
     ctx.log(f"W2R: timing {len(compiled)} variants x {rounds} rounds, interleaved ...")
-    times = _time_rounds(compiled, {k: (model,) for k in compiled}, rounds)
+    times = time_rounds(compiled, {k: (model,) for k in compiled}, rounds)
     rows, details = [], dict(points=n, rounds=rounds, variants={})
     for name in VARIANTS:
         d = _measured(name, base_name, times, results, ok, n)

@@ -36,7 +36,7 @@ import numpy as np
 import springwing_jax as sw
 from springwing_jax import _rectified, _residual, _steady
 
-from ._harness import compile_jit, max_or_none, row, target, time_interleaved
+from ._harness import compile_jit, max_or_none, row, target, time_interleaved, time_rounds
 from ._problems import (
     CONFIG,
     batch_size,
@@ -174,12 +174,8 @@ def _undone(ctx, model, n):
             fns.append(compile_jit(jax.jit(jax.vmap(lambda m: gradient(m))), model)[0])
     values = [np.asarray(jax.block_until_ready(f(model))) for f in fns]
     rounds = ctx.repeats if ctx.quick else UNDONE_ROUNDS
-    times = [[] for _ in fns]
-    for _ in range(rounds):
-        for f, t in zip(fns, times):
-            t0 = time.perf_counter()
-            jax.block_until_ready(f(model))
-            t.append(time.perf_counter() - t0)
+    timed = time_rounds(dict(enumerate(fns)), {i: (model,) for i in range(len(fns))}, rounds)
+    times = [[w for w, _ in timed[i]] for i in range(len(fns))]
     scale = np.maximum(np.abs(values[0]), 1e-2 * np.nanmax(np.abs(values[0])))
     out = {}
     for (name, _), v, t in zip(UNDONE, values[1:], times[1:]):
@@ -235,10 +231,9 @@ def run(ctx):
         grid = paper_grid()
         families.append(("W1 grid d eta/d k", series_model(grid), len(grid["inertia"])))
     rows, details, targets = [], {}, []
-    res_nd = None
+    results = {}
     for label, model, count in families:
-        res, acc = _bench_family(ctx, label, model, count)
-        res_nd = res_nd or res
+        results[label] = res, acc = _bench_family(ctx, label, model, count)
         for name in ("forward", "grad", "jvp"):
             t = res[name]["timing"]["median_s"]
             x = res[name]["timing"]["ratio_to_first"]
@@ -260,9 +255,10 @@ def run(ctx):
                               f"relative step {FD_STEP:g}"))
 
     details["round10_undone"] = undone = _undone(ctx, nd, n)
+    engine_grad_s = results[families[0][0]][0]["grad"]["timing"]["median_s"]
     for name, u in undone.items():
         rows.append(row(NAME, f"non-dimensional series d eta/d K_hat: grad, undone: {name}",
-                        points=n, seconds=u["ratio_median"] * res_nd["grad"]["timing"]["median_s"],
+                        points=n, seconds=u["ratio_median"] * engine_grad_s,
                         note=f"x{u['ratio_median']:.2f} [{u['ratio_min']:.2f}-"
                              f"{u['ratio_max']:.2f}] the engine's grad, interleaved; diff "
                              f"{u['max_rel_diff']:.1e}", **u))

@@ -24,8 +24,8 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
 # square of the root's. 2 steps give the efficiency and the rectified work of 6 to 1e-14
 # relative (`tests/test_rectified.py`: 20,000 random points of each model, in wide boxes and
 # random units; that test fails with 1 step). 2 instead of round 9's 4 is less work, but the W2
-# solve's time changed within the noise (W2R: x0.98 wall, x1.03 CPU; benchmarks/README.md,
-# round 10).
+# solve's time changed within the noise (W2R: x0.98-1.05 in round 10's runs;
+# benchmarks/README.md, round 10).
 _ROOT_NEWTON = 2
 
 
@@ -204,8 +204,8 @@ def _rectified_jvp(primals, tangents):
     # The sums are carried in complex pairs, as the integrator's states are (`_integrate.py`):
     # XLA:CPU computes each carried array in its own loop fusion, and each repeats the chain of
     # the node's power and its pullback, so pairs halve that repetition. With real sums W4's
-    # gradient was x1.01-1.09 slower (medians of four runs of `python -m benchmarks`, W4;
-    # benchmarks/README.md, round 10); the results differ in the last digits (1.4e-14).
+    # gradient was x1.01-1.09 slower (medians of four W4 runs, `python -m benchmarks` and
+    # `--only W4`; benchmarks/README.md, round 10); the results differ in the last digits (1.4e-14).
     ref = anchor(params, xs)  # sums start traced like the terms (`_tracing.py`)
     leaves, treedef = jax.tree.flatten(params)
     zeros = _pack(tuple(carried_like(jnp.zeros_like(u), ref) for u in leaves))
