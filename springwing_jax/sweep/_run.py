@@ -1,9 +1,10 @@
 """Running a sweep: chunks solved in order, written to the durable work store as they finish.
 
-In process, the next chunk is dispatched before the current one is collected, and a writer
-thread stores finished chunks, so the solver computes while the disk writes. With a dask
-cluster the workers solve and the client writes. Either way one process writes, holding the
-output's lock, and `SIGINT`/`SIGTERM` stop the run between chunks, keeping every finished one.
+In process, `STREAMS` chunks compute at once on solver threads (dispatched in order), and a
+writer thread stores finished chunks in order, so the solver computes while the disk writes.
+With a dask cluster the workers solve and the client writes. Either way one process writes,
+holding the output's lock, and `SIGINT`/`SIGTERM` stop the run between chunks, keeping every
+finished one.
 """
 
 import collections
@@ -12,6 +13,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +79,12 @@ class _stop_on_signals:
 
     def __exit__(self, *exc):
         self._restore()
+
+
+# Chunks solved at once in process, each on a solver thread of its own. XLA:CPU splits every
+# step of a chunk's batch over the cores and waits at its end for the slowest part; a second
+# chunk computing beside it fills those waits (`python -m benchmarks.streams`).
+STREAMS = 2
 
 
 class _Writer:
@@ -146,17 +154,42 @@ class _Writer:
 
 
 def _run_local(spec, todo, on_result, stop):
+    """Solve `todo` in this process, up to `STREAMS` chunks at once on solver threads, handing
+    each chunk's results to `on_result` in order, on this thread. Chunks are dispatched in the
+    order of `todo` (each solver thread waits for the previous chunk's dispatch, so the first
+    one also compiles the chunk function alone). Once `stop` is set nothing more is dispatched,
+    and chunks still in flight are dropped, as after a kill."""
+
+    def solve(start, previous, dispatched):
+        previous.wait()
+        try:
+            handle = _chunks.dispatch(spec, start)
+        finally:
+            dispatched.set()
+        return _chunks.collect(spec, handle)
+
     pending = collections.deque()
-    for index, start in todo:
-        if stop:
-            return
-        pending.append((index, _chunks.dispatch(spec, start)))
-        if len(pending) > 1:
-            i, handle = pending.popleft()
-            on_result(i, _chunks.collect(spec, handle))
-    while pending and not stop:
-        i, handle = pending.popleft()
-        on_result(i, _chunks.collect(spec, handle))
+    previous = threading.Event()
+    previous.set()
+    # The pool starts tasks in the order they were submitted, so every started task's
+    # predecessor has started too, and the chain of events cannot stall.
+    with ThreadPoolExecutor(STREAMS, thread_name_prefix="springwing-solver") as pool:
+        try:
+            for index, start in todo:
+                if stop:
+                    return
+                dispatched = threading.Event()
+                pending.append((index, pool.submit(solve, start, previous, dispatched)))
+                previous = dispatched
+                if len(pending) > STREAMS:
+                    i, future = pending.popleft()
+                    on_result(i, future.result())
+            while pending and not stop:
+                i, future = pending.popleft()
+                on_result(i, future.result())
+        finally:
+            for _, future in pending:
+                future.cancel()
 
 
 def _run_chunks(spec, todo, on_result, stop, scheduler, workers):
