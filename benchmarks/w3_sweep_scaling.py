@@ -2,13 +2,17 @@
 
 For each grid (non-dimensional series `N x K_hat x gamma` over the W2 box, and dimensional series
 `I x k x motor amplitude x frequency` over the W1 box), the benchmark first times the chunk
-function in its own process (`jit(vmap(solve_point))` on `chunk_size` points, warm, median of
-the repeats: the in-process rate), then runs the real CLI as a subprocess, and reports
+function in its own process (`jit(vmap(solve_point))` on `chunk_size` points, warm), called on
+every full chunk of the grid one after another: points over the summed time is the in-process
+rate (`in_process_rate`; rounds up to 10 took the median of a few chunks, which reads above the
+grid's mean). Beside it, the sweep's own two-stream loop in process (nothing stored). It then
+runs the real CLI as a subprocess, and reports
 
 - the end-to-end rate `points / wall` (interpreter start, imports, loading the exported
   function and its compilation, every chunk, the final Dataset) over the in-process rate;
 - the same with the start-up apart: the rate between the first and the last chunk stored
   (from the CLI's summary line), over the in-process rate;
+- both also against the two-stream loop in process: what the CLI and the stores cost;
 - the start-up itself (to the first chunk stored) and the finishing after the last chunk;
 - the sweep process's peak RSS (`getrusage(RUSAGE_CHILDREN)` of a small wrapper, exact).
 
@@ -269,27 +273,54 @@ def load_floor(text, cache, work, repeats=3):
     return statistics.median(times)
 
 
-def in_process_rate(text, repeats):
-    """Warm points/s of the sweep's chunk function (`jit(vmap(solve_point))`) in this process,
-    on chunks spread evenly over the same grid (the first chunks alone are one corner of it: the
-    smallest value of the first parameter, whose points may converge faster or slower)."""
-    from springwing_jax.sweep import _chunks, parse_sweep
+# At most this many chunks are timed for the in-process rate (a 1e7 grid has 1221: those are
+# spread evenly over it); grids of up to about 1.6e6 points are timed whole.
+RATE_CHUNKS = 200
+RATE_SECONDS = 2.0  # grids faster than this are timed over several passes
+
+
+def in_process_rate(text):
+    """The in-process rates of a sweep's grid, warm, as a dict of points/s:
+
+    - `serial`: the sweep's chunk function (`jit(vmap(solve_point))` with the engine's compile
+      options) called on every full chunk of the grid one after another, each waited for:
+      points over the summed time (the grid's mean; every W3 target's baseline);
+    - `median_chunk`: the same calls' median chunk (rounds <= 10's baseline, over a few chunks:
+      chunk costs are right-skewed, so it reads above the grid's mean);
+    - `streams`: the sweep's own in-process loop (`_run._run_local`, `_run.STREAMS` chunks at
+      once on solver threads) over the same chunks, nothing stored.
+
+    Grids with more than `RATE_CHUNKS` full chunks are sampled evenly; grids that take under
+    `RATE_SECONDS` are timed over several passes (at most 5)."""
+    from springwing_jax.sweep import _chunks, _run, parse_sweep
 
     spec = parse_sweep(tomllib.loads(text))
     # The sweep's own chunk function (with the engine's compile options), traced here.
     fn = _chunks.traced_chunk(spec.analysis, spec.model, spec.form,
                               tuple(sorted(spec.solver.items())), spec.chunk_size)
-    full = max(1, len(_chunks.chunk_starts(spec)) - 1)  # the last chunk is padded: left out
-    picks = [i * full // (repeats + 1) for i in range(repeats + 1)]
-    values = [_chunks.chunk_values(spec, i * spec.chunk_size, spec.chunk_size)[0]
-              for i in picks]
+    starts = _chunks.chunk_starts(spec)
+    full = starts[:-1] if spec.size % spec.chunk_size else starts  # the padded one left out
+    full = full or starts
+    if len(full) > RATE_CHUNKS:
+        full = [full[i * len(full) // RATE_CHUNKS] for i in range(RATE_CHUNKS)]
+    values = [_chunks.chunk_values(spec, start, spec.chunk_size)[0] for _, start in full]
     jax.block_until_ready(fn(values[0]))
-    times = []
-    for v in values[1:]:
+    _run._run_local(spec, full[:2], lambda i, r: None, _run._Stop())  # warm
+    times, loops = [], []
+    while True:
+        for v in values:
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(v))
+            times.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        jax.block_until_ready(fn(v))
-        times.append(time.perf_counter() - t0)
-    return spec.chunk_size / statistics.median(times)
+        _run._run_local(spec, full, lambda i, r: None, _run._Stop())
+        loops.append(time.perf_counter() - t0)
+        if sum(times) >= RATE_SECONDS or len(loops) >= 5:
+            break
+    c = spec.chunk_size
+    return dict(serial=c * len(times) / sum(times), median_chunk=c / statistics.median(times),
+                streams=c * len(full) * len(loops) / sum(loops), chunks=len(full),
+                passes=len(loops))
 
 
 def run(ctx):
@@ -306,7 +337,8 @@ def run(ctx):
         text = sweep_toml(n, form, chunk)
         toml = work / f"grid_{form}_{n}.toml"
         toml.write_text(text)
-        rate = None if standin else in_process_rate(text, max(2, ctx.repeats))
+        rates = None if standin else in_process_rate(text)
+        rate = rates and rates["serial"]
         what = "memory-only (stand-in solver)" if standin else f"{label} cache"
         if stop_after:
             what += f", first {stop_after} chunks, then SIGINT"
@@ -319,15 +351,21 @@ def run(ctx):
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink()
         res.update(points=n, form=form, cache=label, standin=standin, stop_after=stop_after,
                    points_per_s=n / res["wall_s"], in_process_points_per_s=rate,
+                   in_process=rates,
                    stderr=res["stderr"].strip().splitlines()[-1:])
         if rate and "chunks_s" in res:
             res["ratio_end_to_end"] = res["points_per_s"] / rate
             steady = n - _chunk_size(text)
             res["ratio_startup_apart"] = (steady / res["chunks_s"] / rate
                                           if steady > 0 and res["chunks_s"] > 0 else None)
+            # Against the same two-stream loop in process: what the CLI and the stores cost.
+            res["streams_end_to_end"] = res["points_per_s"] / rates["streams"]
+            res["streams_startup_apart"] = (res["ratio_startup_apart"] * rate / rates["streams"]
+                                            if res["ratio_startup_apart"] else None)
         ctx.log(f"W3:   {res['wall_s']:.1f} s, {res['points_per_s']:,.0f} points/s"
-                + (f" = {res['ratio_end_to_end']:.2f} x in-process {rate:,.0f}"
-                   if res.get("ratio_end_to_end") else "")
+                + (f" = {res['ratio_end_to_end']:.2f} x in-process {rate:,.0f} (median chunk "
+                   f"{rates['median_chunk']:,.0f}, {_run_streams()} streams "
+                   f"{rates['streams']:,.0f})" if res.get("ratio_end_to_end") else "")
                 + (f", start-up apart {res['ratio_startup_apart']:.2f} x"
                    if res.get("ratio_startup_apart") else "")
                 + f", start-up {res.get('startup_s', float('nan')):.1f} s, "
@@ -354,8 +392,13 @@ def run(ctx):
         if r.get("ratio_end_to_end"):
             rate = r["in_process_points_per_s"]
             apart = r.get("ratio_startup_apart")  # None for a one-chunk sweep
+            loop = r["in_process"]["streams"]
+            s_apart = r.get("streams_startup_apart")
             note += (f"; {r['ratio_end_to_end']:.2f}x in-process ({rate:,.0f} points/s), "
                      f"start-up apart {'-' if apart is None else format(apart, '.2f')}x; "
+                     f"against the {_run_streams()}-stream loop in process ({loop:,.0f} "
+                     f"points/s) {r['streams_end_to_end']:.2f}x, start-up apart "
+                     f"{'-' if s_apart is None else format(s_apart, '.2f')}x; "
                      f"start-up {r['startup_s']:.1f} s, finishing {r['finish_s']:.1f} s")
         note += f"; load {r['load_before']:.1f}"
         label = "memory only, stand-in solver" if r["standin"] else f"{r['cache']} cache"
@@ -407,6 +450,12 @@ def run(ctx):
                    import_floor_s=floor,
                    peak_rss_ratio_standin=flat_standin, large=large, memory=memory)
     return dict(rows=rows, details=details, targets=targets)
+
+
+def _run_streams():
+    from springwing_jax.sweep import _run
+
+    return _run.STREAMS
 
 
 def _chunk_size(text):

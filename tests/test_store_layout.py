@@ -20,7 +20,7 @@ import pytest
 
 from springwing_jax.sweep import parse_sweep
 from springwing_jax.sweep._chunks import output_variables
-from springwing_jax.sweep._layout import write_layout
+from springwing_jax.sweep._layout import data_compressors, write_layout
 from springwing_jax.sweep._store import dataset, final_chunks
 
 GRIDS = {
@@ -49,7 +49,8 @@ def _xarray_layout(path, spec, variables, chunks):
     import dask.array as da
 
     empty = {n: da.empty(spec.shape, chunks=spec.shape, dtype=d) for n, d in variables.items()}
-    encoding = {n: {"chunks": chunks} for n in empty} if spec.shape else None
+    encoding = {n: {"compressors": data_compressors(), **({"chunks": chunks} if spec.shape
+                                                          else {})} for n in empty}
     dataset(spec, empty).to_zarr(str(path), mode="w", consolidated=False, compute=False,
                                  encoding=encoding)
 

@@ -16,7 +16,8 @@ The conventions xarray follows, and this module with it:
   such attribute;
 - each data variable names the scalar coordinates in its `coordinates` attribute (sorted,
   space-separated): that is how xarray restores them as coordinates;
-- zarr's default chunks and codecs for the coordinates, the block shape `chunks` for the data.
+- zarr's default chunks and codecs for the coordinates; for the data the block shape `chunks`
+  and `data_compressors()`.
 """
 
 import base64
@@ -57,12 +58,23 @@ def _fill(dtype):
     return None, {}
 
 
-def _create(group, name, shape, dtype, dims, attrs, **chunks):
-    """An array of the layout: xarray's fill value and `_FillValue`, zarr's default codecs."""
+def data_compressors():
+    """The data arrays' compressor: zstd at level 1 instead of zarr's default level (3). Same
+    format; on the sweeps' outputs the same compression ratio (1.22-1.24 on W3's grids) at
+    1.3-2.3x the encoding speed (two runs), which the writer takes from the solver's two cores
+    (`python -m benchmarks.zstd_levels`)."""
+    from zarr.codecs import ZstdCodec
+
+    return (ZstdCodec(level=1),)
+
+
+def _create(group, name, shape, dtype, dims, attrs, **options):
+    """An array of the layout: xarray's fill value and `_FillValue`; `options` are zarr's
+    (`chunks`, `compressors`), its defaults otherwise."""
     fill, extra = _fill(dtype)
     return group.create_array(name, shape=shape, dtype=dtype, fill_value=fill,
                               dimension_names=dims or None, attributes={**attrs, **extra},
-                              **chunks)
+                              **options)
 
 
 def _coordinate(group, name, values, dims):
@@ -91,5 +103,5 @@ def write_layout(path, spec, variables, chunks):
         if scalars:
             attrs["coordinates"] = scalars
         _create(group, name, spec.shape, np.dtype(dtype), tuple(spec.axes), attrs,
-                chunks=chunks)
+                chunks=chunks, compressors=data_compressors())
     return group
