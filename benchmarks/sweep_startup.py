@@ -5,11 +5,10 @@ points, default 47, about 1e5) as a subprocess, twice with the same temporary co
 cache (the first run fills it; only the second, warm run is reported), with the package's
 sweep steps wrapped to note when each starts and ends and on which thread. It prints the
 timeline of the warm run up to the third chunk stored, then the spans a user waits through:
-the interpreter and imports, reading the sweep file and setting up the work store, the step of
-`_chunks.prepare` that holds Python's lock (lowering the exported chunk function; nothing since
-round 11 once its compiled executable is stored, `_executables`), loading the executable (the
-writer thread starts between the two: importing zarr and writing the final store's layout run
-while the executable loads), the first dispatch, and the first chunk stored. Next to them it times
+the interpreter and imports, reading the sweep file and setting up the work store, lowering
+the exported chunk function, loading its executable from the cache (the writer thread starts
+between the two: importing zarr and writing the final store's layout run while the executable
+loads), the first dispatch, and the first chunk stored. Next to them it times
 `python -c "import jax"`, the floor of any start-up. Nothing is asserted; the output and the
 cache are removed.
 """
@@ -133,8 +132,8 @@ def main(n=47):
     print("\nspans")
     print(f"  interpreter and imports (to the CLI imported)     {imported:6.2f} s")
     print(f"  sweep file, checks, work store (to the lowering)  {lower_in - imported:6.2f} s")
-    print(f"  prepare's first step (lowering, if not stored)    {lower_out - lower_in:6.2f} s")
-    print(f"  the compiled executable loaded                    {compile_out - compile_in:6.2f}"
+    print(f"  lowering the exported chunk function              {lower_out - lower_in:6.2f} s")
+    print(f"  its executable loaded from the cache              {compile_out - compile_in:6.2f}"
           " s")
     print(f"  writer start (imports, final layout; concurrent)  {writer_out - writer_in:6.2f} s")
     print(f"  first dispatch                                    {dispatch_out - dispatch_in:6.2f}"

@@ -5,9 +5,8 @@ JAX's persistent compilation cache skips XLA compilation on a second run, but tr
 in Python still costs a second or more (about ten for the resonance search). Each function here
 stores the traced function itself (`jax.export`, StableHLO) beside the compilation cache, keyed
 by its name, its static settings, the versions of the package and of JAX and a hash of the
-package's sources, so a later process only deserialises it; and once compiled, the executable
-too (`_executables`), so a warm process neither traces nor lowers it. Any problem with a stored
-file falls back to tracing (and rewrites it).
+package's sources, so a later process only deserialises it. Any problem with the stored file
+falls back to tracing (and rewrites it).
 """
 
 from pathlib import Path
@@ -53,37 +52,31 @@ def _source_hash():
 
 
 def _cached(name, fn, n, settings, cache_dir):
-    """`fn` (a jitted function of one float64 vector of length `n`), compiled: loaded from
-    `cache_dir` when its executable is stored there (`_executables`), else from its stored
-    export when one matches, else traced, exported and stored.
+    """`fn` (a jitted function of one float64 vector of length `n`), deserialised from
+    `cache_dir` when a matching export is stored there, else traced, exported and stored.
 
     The key is `name`, the `settings` (everything static the trace depends on), the package
-    and JAX versions and the source hash. Any problem with a stored file falls back to tracing;
-    an unwritable cache to plain `fn`.
+    and JAX versions and the source hash. Any problem with the stored file falls back to
+    tracing; an unwritable cache to plain `fn`.
     """
     if cache_dir is None:
         return fn
-    from . import __version__, _executables
+    from . import __version__
 
     key = "-".join(str(p) for p in (name, *settings, __version__, _source_hash(),
                                     jax.__version__))
     path = Path(cache_dir) / f"{key}.jaxexport"
-    shape = jax.ShapeDtypeStruct((n,), jnp.float64)
-
-    def exported():
+    try:
+        return jax.export.deserialize(path.read_bytes()).call
+    except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
         try:
-            exp = jax.export.deserialize(path.read_bytes())
-        except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
-            exp = jax.export.export(fn)(shape)
+            exp = jax.export.export(fn)(jax.ShapeDtypeStruct((n,), jnp.float64))
             tmp = path.with_suffix(".tmp")
             tmp.write_bytes(exp.serialize())
             tmp.replace(path)
-        return jax.jit(exp.call)
-
-    try:
-        return _executables.compiled(exported, (shape,), key, cache_dir)
-    except Exception:  # noqa: BLE001 - an unwritable cache must not stop the run
-        return fn
+            return exp.call
+        except Exception:  # noqa: BLE001 - an unwritable cache must not stop the run
+            return fn
 
 
 def _vector(values, names, *extra):

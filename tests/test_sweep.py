@@ -21,7 +21,6 @@ import time
 import tomllib
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -311,12 +310,7 @@ def test_chunk_solver_always_sees_chunk_size_arrays(monkeypatch, spec):
         assert all(shapes == {k: (CHUNK,) for k in BASE_GRID} for shapes in calls), calls
     compiled = _chunks._solver(spec)
     assert compiled is _chunks._solver(large)  # one function for both grids
-    # A jitted function compiled once; an executable loaded by `_chunks.prepare` (a stored
-    # sweep earlier in this process) is one program for one shape by construction.
-    if hasattr(compiled, "_cache_size"):
-        assert compiled._cache_size() == 1
-    else:
-        assert isinstance(compiled, jax.stages.Compiled)
+    assert compiled._cache_size() == 1
 
     # A grid of 10^8 points: one chunk's values are chunk_size long, nothing grid-sized exists.
     huge = parse_sweep({"model": "series", "form": "dimensional", "grid": {

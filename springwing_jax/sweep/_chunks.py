@@ -7,8 +7,8 @@ serves every chunk of every sweep with the same system, solver settings and chun
 memory is bounded by the chunk size whatever the grid size.
 
 `dispatch` starts a chunk's computation and returns at once (JAX dispatches asynchronously);
-`collect` waits for it and returns numpy arrays. The runner solves a few chunks at once on
-solver threads and stores them on a writer thread, so the solver never waits for the storage.
+`collect` waits for it and returns numpy arrays. The runner dispatches the next chunk before it
+collects the current one, so the solver never waits for the storage.
 """
 
 import functools
@@ -19,7 +19,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from .. import __version__, _executables
+from .. import __version__
 from .._exported import _source_hash
 from .._integrate import compiler_options
 from .._observable import as_array
@@ -52,20 +52,10 @@ def chunk_solver(model, form, solver_items):
     return run
 
 
-# Chunk executables loaded by `prepare` in this process, by `_key(spec)`.
-_LOADED = {}
-
-
-def _key(spec):
-    return (spec.analysis, spec.model, spec.form, tuple(sorted(spec.solver.items())),
-            spec.chunk_size)
-
-
 def _solver(spec, exported=True):
-    key = _key(spec)
-    if not exported:
-        return traced_chunk(*key)
-    return _LOADED.get(key) or compiled_chunk(*key)
+    key = (spec.analysis, spec.model, spec.form, tuple(sorted(spec.solver.items())),
+           spec.chunk_size)
+    return compiled_chunk(*key) if exported else traced_chunk(*key)
 
 
 @functools.cache
@@ -95,13 +85,6 @@ def traced_chunk(analysis, model, form, solver_items, chunk_size):
                    compiler_options=compiler_options())
 
 
-def _export_key(analysis, model, form, solver_items, chunk_size):
-    names = tuple(variables(analysis, model, form))
-    return "sweep-chunk-" + hashlib.sha256(repr((
-        analysis, model, form, solver_items, chunk_size, names, __version__, _source_hash(),
-        jax.__version__)).encode()).hexdigest()[:24]
-
-
 @functools.cache
 def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     """The chunk function `values -> {variable: array}` for one kind of sweep and chunk size.
@@ -113,11 +96,13 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     falls back to tracing.
     """
     run = _chunk_function(analysis, model, form, solver_items)
+    names = tuple(variables(analysis, model, form))
     cache = jax.config.jax_compilation_cache_dir
     if not cache:
         return traced_chunk(analysis, model, form, solver_items, chunk_size)
-    key = _export_key(analysis, model, form, solver_items, chunk_size)
-    path = Path(cache) / f"{key}.jaxexport"
+    key = hashlib.sha256(repr((analysis, model, form, solver_items, chunk_size, names,
+                               __version__, _source_hash(), jax.__version__)).encode())
+    path = Path(cache) / f"sweep-chunk-{key.hexdigest()[:24]}.jaxexport"
     try:
         exported = jax.export.deserialize(path.read_bytes())
     except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
@@ -156,27 +141,15 @@ def chunk_values(spec, start, chunk_size):
 
 
 def prepare(spec):
-    """Get this process's chunk function for `spec` ready, in two steps: this call does what
-    holds Python's global lock, and the function of no arguments it returns does the rest,
-    which mostly does not, so the runner starts its writer thread (imports, the final store's
-    layout) between the two.
+    """Lower this process's chunk function for `spec` and return the step left before the first
+    dispatch: its compilation (or its load from the persistent cache), as a function of no
+    arguments that `dispatch` then finds done.
 
-    With a persistent cache (the CLI's) the compiled chunk program is stored there
-    (`_executables`): a warm start loads it without tracing or lowering. Without one, the
-    first step lowers and the second compiles.
+    Lowering holds Python's global lock; the load from the cache mostly does not, so the runner
+    starts its writer thread (imports, the final store's layout) between the two.
     """
-    key = _key(spec)
     values, _ = chunk_values(spec, 0, spec.chunk_size)
-    cache = jax.config.jax_compilation_cache_dir
-    if not cache:
-        return _solver(spec).lower(values).compile
-    load = _executables.prepare(lambda: compiled_chunk(*key), (values,), _export_key(*key),
-                                cache, compiler_options())
-
-    def finish():
-        _LOADED[key] = load()
-
-    return finish
+    return _solver(spec).lower(values).compile
 
 
 def dispatch(spec, start):
