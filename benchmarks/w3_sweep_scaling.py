@@ -106,6 +106,7 @@ _STANDIN = textwrap.dedent("""
         return run
 
     _chunks.compiled_chunk = standin
+    _chunks.prepare = lambda spec: (lambda: None)  # nothing to lower or load
     from springwing_jax.cli import main
     main(sys.argv[1:])
 """)

@@ -7,8 +7,8 @@ serves every chunk of every sweep with the same system, solver settings and chun
 memory is bounded by the chunk size whatever the grid size.
 
 `dispatch` starts a chunk's computation and returns at once (JAX dispatches asynchronously);
-`collect` waits for it and returns numpy arrays. The runner dispatches the next chunk before it
-collects the current one, so the solver never waits for the storage.
+`collect` waits for it and returns numpy arrays. The runner solves a few chunks at once on
+solver threads and stores them on a writer thread, so the solver never waits for the storage.
 """
 
 import functools
