@@ -188,7 +188,9 @@ def _run_local(spec, todo, on_result, stop):
                 i, future = pending.popleft()
                 on_result(i, future.result())
         finally:
-            for _, future in pending:
+            # Latest first: a task can only start once every earlier one has, so no started
+            # task then waits for the dispatch of a cancelled one.
+            for _, future in reversed(pending):
                 future.cancel()
 
 
