@@ -52,7 +52,9 @@ def _todo(n):
 @pytest.mark.parametrize("streams", [1, 2, 3])
 def test_results_in_order_when_later_chunks_finish_first(fake_chunks, monkeypatch, streams):
     monkeypatch.setattr(_run, "STREAMS", streams)
-    fake_chunks["delays"] = {0: 0.2, 30: 0.1}  # the first chunk (and the fourth) finish last
+    # The first chunk (and the fourth) finish last; every chunk lasts long enough (20 ms) for
+    # `streams` of them to overlap even when a busy machine starts the threads late.
+    fake_chunks["delays"] = {10 * i: 0.02 for i in range(8)} | {0: 0.2, 30: 0.1}
     got = []
     _run._run_local(_Spec(), _todo(8), lambda i, r: got.append((i, r["start"])), _run._Stop())
     assert got == [(i, 10 * i) for i in range(8)]
