@@ -16,6 +16,8 @@ source-hash key. (`springwing optimise` on a dimensional system: `test_optimise.
 import math
 import os
 import pty
+import select
+import time
 
 import jax
 import jax.numpy as jnp
@@ -207,7 +209,13 @@ def test_progress_line_on_a_pseudo_terminal():
             bar.update(25)
         bar.close()
         stream.flush()
-        text = os.read(master, 4096).decode()
+        # A pty hands written bytes to its reader asynchronously, so one read may return only
+        # the first redraws: read until the closing newline arrives (or 10 s pass).
+        data, deadline = b"", time.monotonic() + 10.0
+        while not data.endswith(b"\n") and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.1)[0]:
+                data += os.read(master, 4096)
+        text = data.decode()
     finally:
         stream.close()
         os.close(master)
