@@ -59,13 +59,17 @@ def _fill(dtype):
 
 
 def data_compressors():
-    """The data arrays' compressor: zstd at level 1 instead of zarr's default level (3). Same
-    format; on the sweeps' outputs the same compression ratio (1.22-1.24 on W3's grids) at
-    1.3-2.3x the encoding speed (two runs), which the writer takes from the solver's two cores
-    (`python -m benchmarks.zstd_levels`)."""
-    from zarr.codecs import ZstdCodec
+    """The data arrays' compressor: Blosc (a core zarr codec) with lz4 at level 5 and byte
+    shuffling, zarr format 2's default compressor, instead of zarr format 3's default (zstd).
+    Shuffling groups the bytes of equal significance across values, so the exponents of
+    floating-point results compress: on W3's grids the files are about 10% smaller than with
+    zstd level 1 (compression ratio 1.37-1.38 against 1.22-1.24), and encoding is about 3x,
+    decoding about 6x as fast, time the writer would otherwise take from the solver's two
+    cores (`python -m benchmarks.codecs`). Blosc runs single-threaded here: numcodecs starts
+    its own threads only when called from the main thread, and the writer thread is not."""
+    from zarr.codecs import BloscCodec
 
-    return (ZstdCodec(level=1),)
+    return (BloscCodec(cname="lz4", clevel=5, shuffle="shuffle"),)
 
 
 def _create(group, name, shape, dtype, dims, attrs, **options):
