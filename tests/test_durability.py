@@ -291,6 +291,39 @@ def test_torn_marker_is_not_done(tmp_path, monkeypatch, big_file, big_reference)
     assert_same_results(run_sweep(spec, out, resume=True, progress=False), big_reference)
 
 
+def test_final_zarr_in_many_blocks(tmp_path, monkeypatch, big_file, big_reference):
+    """A final Zarr store of many blocks, some cut short by the grid's edge (blocks of 6 x 16
+    points on the last two axes, so each third block along the 15 amplitudes holds 3): its
+    block files, written without zarr's array machinery, are byte for byte the files of the
+    same sweep with every block written through zarr, and it opens as the in-memory sweep."""
+    from springwing_jax.sweep import _blockfiles
+
+    real_chunks, real_write = _store.final_chunks, _blockfiles.BlockFiles.write
+    monkeypatch.setattr(_store, "final_chunks", lambda shape: real_chunks(shape, limit=100))
+    written = []
+
+    def write(self, corner, values):
+        written.append(corner)
+        return real_write(self, corner, values)
+
+    monkeypatch.setattr(_blockfiles.BlockFiles, "write", write)
+    spec = load_sweep(big_file)
+    direct = run_sweep(spec, tmp_path / "direct.zarr", progress=False)
+    assert direct["gain"].encoding["chunks"] == (1, 1, 6, 16)
+    assert len(written) == 2 * 2 * 3 * len(direct.data_vars)
+    assert_same_results(direct, big_reference)
+    monkeypatch.setattr(_blockfiles, "block_files", lambda root, dtype: None)
+    through = run_sweep(spec, tmp_path / "zarr.zarr", progress=False)
+    assert_same_results(through, big_reference)
+    files = sorted(str(p.relative_to(tmp_path / "zarr.zarr"))
+                   for p in (tmp_path / "zarr.zarr").rglob("*") if p.is_file())
+    assert files == sorted(str(p.relative_to(tmp_path / "direct.zarr"))
+                           for p in (tmp_path / "direct.zarr").rglob("*") if p.is_file())
+    for name in files:
+        assert ((tmp_path / "direct.zarr" / name).read_bytes()
+                == (tmp_path / "zarr.zarr" / name).read_bytes()), name
+
+
 @pytest.mark.parametrize("suffix", [".zarr", ".nc"])
 def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_reference, suffix):
     """If the final Dataset read back differs from the stored chunks (whose checksums the
@@ -301,15 +334,28 @@ def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_refe
     spec = load_sweep(big_file)
     out = tmp_path / f"final{suffix}"
     if suffix == ".zarr":
-        real = zarr.Array.__setitem__
+        from springwing_jax.sweep import _blockfiles
 
-        def corrupt(self, key, values):
+        def changed(values):
+            values = np.array(values, copy=True)
+            values.reshape(-1)[-1] += 1e-9
+            return values
+
+        # Both ways a block reaches the store: its files written directly, or through zarr.
+        real_files, real_zarr = _blockfiles.BlockFiles.write, zarr.Array.__setitem__
+
+        def corrupt_files(self, corner, values):
+            if self.root.name == "efficiency":
+                values = changed(values)
+            return real_files(self, corner, values)
+
+        def corrupt_zarr(self, key, values):
             if self.name.endswith("efficiency"):
-                values = np.array(values, copy=True)
-                values.reshape(-1)[-1] += 1e-9
-            return real(self, key, values)
+                values = changed(values)
+            return real_zarr(self, key, values)
 
-        monkeypatch.setattr(zarr.Array, "__setitem__", corrupt)
+        monkeypatch.setattr(_blockfiles.BlockFiles, "write", corrupt_files)
+        monkeypatch.setattr(zarr.Array, "__setitem__", corrupt_zarr)
         match = "efficiency at flat points .* differs from its stored chunks"
     else:
         real = _store.WorkStore.read_flat

@@ -112,3 +112,71 @@ print(sorted(m for m in ("xarray", "dask", "pandas") if m in sys.modules))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------ blocks written as zarr does
+
+
+def _twin_arrays(tmp_path, dtype, shape, chunks, compressors=None):
+    """The same empty data array twice (as `write_layout` makes one), in two stores."""
+    import zarr
+
+    from springwing_jax.sweep._layout import _fill
+
+    arrays = []
+    for name in ("ours", "zarrs"):
+        group = zarr.open_group(str(tmp_path / f"{name}.zarr"), mode="w", zarr_format=3)
+        arrays.append(group.create_array(
+            "v", shape=shape, chunks=chunks, dtype=dtype, fill_value=_fill(dtype)[0],
+            compressors=compressors or data_compressors()))
+    return arrays
+
+
+def _blocks_of(values, chunks):
+    steps = [range(0, n, c) for n, c in zip(values.shape, chunks)]
+    for corner in np.ndindex(*[len(s) for s in steps]):
+        start = tuple(steps[d][i] for d, i in enumerate(corner))
+        yield start, tuple(slice(s, s + c) for s, c in zip(start, chunks))
+
+
+@pytest.mark.parametrize("dtype", ["float64", "bool", "int32"])
+@pytest.mark.parametrize("shape,chunks", [((7, 5, 4), (3, 5, 4)), ((6,), (6,)), ((), ())])
+def test_block_files_are_zarrs(tmp_path, dtype, shape, chunks):
+    """`BlockFiles.write` writes each block's file byte for byte as zarr's `array[sl] = values`
+    does: edge blocks cut short by the array (padded to the block shape with the fill value),
+    a block that is the fill value throughout (no file), NaNs, and a 0-d array; it returns the
+    values a reader then gets, and zarr reads them back from its files."""
+    from springwing_jax.sweep._blockfiles import block_files
+
+    ours, zarrs = _twin_arrays(tmp_path, dtype, shape, chunks)
+    rng = np.random.default_rng(0)
+    values = np.asarray(rng.normal(size=shape) > 0 if dtype == "bool"
+                        else rng.normal(size=shape) * 100, dtype=dtype)
+    if dtype == "float64" and values.ndim:
+        values.reshape(-1)[::7] = np.nan
+    if len(shape) == 3:
+        values[3:6] = np.nan if dtype == "float64" else 0  # the middle block: fill throughout
+    files = block_files(tmp_path / "ours.zarr" / "v", dtype)
+    assert files is not None
+    for corner, sl in _blocks_of(values, chunks):
+        stored = files.write(corner, values[sl])
+        assert stored.tobytes() == values[sl].tobytes()
+        zarrs[sl] = values[sl]
+    assert _files(tmp_path / "ours.zarr") == _files(tmp_path / "zarrs.zarr")
+    if len(shape) == 3:
+        assert "v/c/1/0/0" not in _files(tmp_path / "ours.zarr")
+    for name in _files(tmp_path / "zarrs.zarr"):
+        assert ((tmp_path / "ours.zarr" / name).read_bytes()
+                == (tmp_path / "zarrs.zarr" / name).read_bytes()), name
+    assert np.asarray(ours[...]).tobytes() == values.tobytes()
+
+
+def test_block_files_know_one_layout_only(tmp_path):
+    """An array with another codec chain (zstd) gets no `BlockFiles`: the final store then
+    writes it through zarr."""
+    from zarr.codecs import ZstdCodec
+
+    from springwing_jax.sweep._blockfiles import block_files
+
+    _twin_arrays(tmp_path, "float64", (4,), (2,), compressors=(ZstdCodec(level=1),))
+    assert block_files(tmp_path / "ours.zarr" / "v", "float64") is None

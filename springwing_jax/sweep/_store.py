@@ -601,8 +601,10 @@ class FinalZarr:
     Its layout (dimensions, coordinates, attributes, empty data arrays) is written first; then
     each block of the data arrays (a contiguous range of the flat grid, `final_chunks`) is
     written as soon as every sweep chunk it covers is stored, read back and compared bit for bit
-    with the stored chunks (whose checksums the markers hold). Only one block of one variable is
-    in memory at a time. Runs on the writer thread, so the disk work overlaps the solving.
+    with the stored chunks (whose checksums the markers hold). Each block's files are written
+    as zarr writes them but without its array machinery (`_blockfiles`; through zarr for an
+    array whose metadata it does not know). Only one block is in memory at a time. Runs on the
+    writer thread, so the disk work overlaps the solving.
     Nothing is fsynced until `finish` (see the module docstring: `start` rebuilds it all).
     """
 
@@ -622,14 +624,17 @@ class FinalZarr:
         self.pending = set(range(len(self.blocks)))
         self.done = set()
         self.group = None
+        self.files = {}  # name: `BlockFiles`, or None to write that variable through zarr
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
+        from ._blockfiles import block_files
         from ._layout import write_layout
 
         remove(self.path)
         self.group = write_layout(self.path, self.store.spec, self.store.variables,
                                   self.chunks)
+        self.files = {n: block_files(self.path / n, d) for n, d in self.store.variables.items()}
         self.chunk_done(*done)
 
     def _covered(self, start, stop):
@@ -663,11 +668,17 @@ class FinalZarr:
             lo, hi = max(start, index * c) - index * c, min(stop, (index + 1) * c) - index * c
             for n in pieces:
                 pieces[n].append(data[n][lo:hi])
+        corner = tuple(x.start for x in sl)
         for name, parts in pieces.items():
             values = np.concatenate(parts).reshape(shape)
-            array = self.group[name]
-            array[sl] = values
-            if not _same_bits(array[sl], values):
+            files = self.files[name]
+            if files is not None:  # zarr's files, written without its array machinery
+                stored = files.write(corner, values)
+            else:
+                array = self.group[name]
+                array[sl] = values
+                stored = array[sl]
+            if not _same_bits(stored, values):
                 raise StoreFault(errno.EIO, f"cannot finish {self.path}: {name} at flat points "
                                             f"{start}:{stop} differs from its stored chunks")
 
