@@ -84,6 +84,13 @@ class BlockFiles:
         self.little = self.dtype.newbyteorder("<")  # the `bytes` codec's order
         self.fill_bytes = np.full(chunks, fill, dtype=self.dtype).tobytes()
 
+    def _all_fill(self, full):
+        flat = full.reshape(-1)
+        size = self.dtype.itemsize
+        # The first value decides almost every block without a copy of the whole.
+        return (flat[:1].tobytes() == self.fill_bytes[:size]
+                and flat.tobytes() == self.fill_bytes)
+
     def path(self, corner):
         """The file of the block whose first element is at index `corner`."""
         return self.root.joinpath("c", *(str(i // c) for i, c in zip(corner, self.chunks)))
@@ -99,7 +106,7 @@ class BlockFiles:
             full[tuple(slice(0, n) for n in values.shape)] = values
         path = self.path(corner)
         inside = tuple(slice(0, n) for n in values.shape)
-        if full.tobytes() == self.fill_bytes:
+        if self._all_fill(full):
             return np.full(self.chunks, self.fill, dtype=self.dtype)[inside]
         os.makedirs(path.parent, exist_ok=True)
         with open(path, "wb") as f:

@@ -592,7 +592,8 @@ def fsync_tree(path):
 
 def _same_bits(a, b):
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-    return a.shape == b.shape and a.tobytes() == b.tobytes()
+    return a.shape == b.shape and np.array_equal(a.reshape(-1).view(np.uint8),
+                                                 b.reshape(-1).view(np.uint8))
 
 
 class FinalZarr:
