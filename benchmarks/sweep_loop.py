@@ -13,17 +13,21 @@ finishing after the last chunk. Trees run alternately, `--rounds` times, so a dr
 shifts them alike. Nothing is asserted; the outputs are removed.
 
 `--cli N` instead runs the real `springwing sweep` (`python -m springwing_jax.cli`) of the
-`N`^3 grid per tree, once to fill a compilation cache of its own and then `--rounds` times warm,
-alternately, and prints each warm run's summary line (its wall time from the CLI's start, the
-first and the last chunk stored): the start-up as a user meets it.
+`N`^3 grid per tree (with `--form dimensional`: W3's dimensional grid of `N` points, 100000 or
+1000000), once to fill a compilation cache of its own and then `--rounds` times warm,
+alternately (the order reversed every other round), and prints each warm run's summary line
+(its wall time from the CLI's start, the first and the last chunk stored): the start-up as a
+user meets it. It ends with each tree's medians and ranges of the wall time and of the span
+from the first chunk stored to the last (W3's "start-up apart" span).
 """
 
 import argparse
+import statistics
 import tempfile
 from pathlib import Path
 
 from .compare_commits import run_in_tree
-from .w3_sweep_scaling import nondimensional_toml
+from .w3_sweep_scaling import _SUMMARY, nondimensional_toml, sweep_toml
 
 # argv: tree, then sweep files: the warm-up, then the timed ones. Prints one JSON line.
 LOOP = r'''
@@ -63,10 +67,20 @@ print(json.dumps(next(l for l in res.stderr.splitlines() if "wall time" in l).st
 '''
 
 
-def _sweep_file(folder, n):
-    path = Path(folder) / f"grid{n}.toml"
-    path.write_text(nondimensional_toml(n, n, n))
+def _sweep_file(folder, n, form="nondimensional"):
+    path = Path(folder) / f"grid{n}{form}.toml"
+    path.write_text(nondimensional_toml(n, n, n) if form == "nondimensional"
+                    else sweep_toml(n, form))
     return path
+
+
+def _medians(trees, lines):
+    for tree in trees:
+        runs = [tuple(map(float, _SUMMARY.search(line).groups())) for line in lines[tree]]
+        for label, values in (("wall", [w for w, _, _ in runs]),
+                              ("first to last chunk stored", [b - a for _, a, b in runs])):
+            print(f"{tree}: {label} {statistics.median(values):.3f} s "
+                  f"[{min(values):.3f}-{max(values):.3f}]", flush=True)
 
 
 def main(argv=None):
@@ -74,17 +88,23 @@ def main(argv=None):
     parser.add_argument("trees", nargs="*", default=[str(Path(__file__).resolve().parents[1])])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--cli", type=int, metavar="N", help="the real CLI on an N^3 grid")
+    parser.add_argument("--form", choices=("nondimensional", "dimensional"),
+                        default="nondimensional", help="with --cli: the grid's form")
     args = parser.parse_args(argv)
     trees = [str(Path(t).resolve()) for t in args.trees]
     with tempfile.TemporaryDirectory() as tmp:
         if args.cli:
-            grid = _sweep_file(tmp, args.cli)
+            grid = _sweep_file(tmp, args.cli, args.form)
+            lines = {tree: [] for tree in trees}
             for r in range(args.rounds + 1):  # round 0 fills each tree's cache
-                for i, tree in enumerate(trees):
+                for tree in (trees if r % 2 == 0 else trees[::-1]):
+                    i = trees.index(tree)
                     line = run_in_tree(CLI, tree, grid, Path(tmp) / f"out{i}.zarr",
                                        Path(tmp) / f"cache{i}")
                     if r:
+                        lines[tree].append(line)
                         print(f"round {r}, {tree}: {line}", flush=True)
+            _medians(trees, lines)
             return
         grids = [_sweep_file(tmp, n) for n in (4, 100, 47)]
         for r in range(args.rounds):
