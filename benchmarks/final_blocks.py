@@ -4,12 +4,15 @@
 Solves W3's non-dimensional and dimensional grids of `--points` points in memory, stores their
 chunks in a work store (`WorkStore.write_chunk`, as a sweep does), then writes the whole final
 Zarr store from them (`FinalZarr.start`, then `chunk_done` for every chunk: each block made
-from the stored chunks, written, read back and compared), `--rounds` times each way,
-alternately: every block through zarr's array machinery (`array[sl] = values`, `array[sl]`),
-and as the block files the sweep writes (`sweep/_blockfiles.py`). Prints per form the blocks
-and megabytes, the wall and process CPU milliseconds of each way (median [min-max]; zarr
-encodes on threads of its own, so CPU is the whole process's), and whether the two ways'
-stores hold the same files, byte for byte. Nothing is asserted on the speeds.
+from the stored chunks, written, read back and compared) and finishes it (`FinalZarr.finish`:
+every file fsynced, the store renamed), `--rounds` times each of three ways, in turn (the order
+rotating from round to round): every block through zarr's array machinery
+(`array[sl] = values`, `array[sl]`), as the block files the sweep writes
+(`sweep/_blockfiles.py`), and as block files without asking the kernel to start writing each
+one back at once (`_start_writeback`). Prints per form the blocks and megabytes, the wall and
+process CPU milliseconds of the writing (median [min-max]; zarr encodes on threads of its
+own, so CPU is the whole process's) and the wall milliseconds of the finishing, and whether
+the ways' stores hold the same files, byte for byte. Nothing is asserted on the speeds.
 """
 
 import argparse
@@ -32,18 +35,28 @@ def _cpu():
     return usage.ru_utime + usage.ru_stime
 
 
-def _write_final(store, out, through_zarr):
-    real = _blockfiles.block_files
-    if through_zarr:
+def _write_final(store, out, way):
+    real_files, real_writeback = _blockfiles.block_files, _blockfiles._start_writeback
+    if way == "through zarr":
         _blockfiles.block_files = lambda root, dtype: None
+    elif way == "block files, no early writeback":
+        _blockfiles._start_writeback = lambda fd: None
     try:
         final = _store.FinalZarr(store, out)
         t, c = time.perf_counter(), _cpu()
         final.start(())
         final.chunk_done(*range(len(_store.chunk_starts(store.spec))))
-        return final, time.perf_counter() - t, _cpu() - c
+        wall, cpu = time.perf_counter() - t, _cpu() - c
+        files = _files(final.path)
+        t = time.perf_counter()
+        final.finish()
+        return final, files, wall, cpu, time.perf_counter() - t
     finally:
-        _blockfiles.block_files = real
+        _blockfiles.block_files = real_files
+        _blockfiles._start_writeback = real_writeback
+
+
+WAYS = ("through zarr", "block files", "block files, no early writeback")
 
 
 def _files(root):
@@ -68,26 +81,23 @@ def main(argv=None):
             c = spec.chunk_size
             for i, start in _store.chunk_starts(spec):
                 store.write_chunk(i, {n: v[start:start + c] for n, v in flat.items()})
-            times = {True: [], False: []}
+            times = {way: [] for way in WAYS}
             stores = {}
             for r in range(args.rounds):
-                for through_zarr in ((True, False) if r % 2 == 0 else (False, True)):
-                    final, wall, cpu = _write_final(store, Path(tmp) / "out.zarr",
-                                                    through_zarr)
-                    times[through_zarr].append((wall, cpu))
-                    stores[through_zarr] = _files(final.path)
-            blocks = len(final.blocks)
+                for way in WAYS[r % 3:] + WAYS[:r % 3]:
+                    final, files, wall, cpu, finish = _write_final(
+                        store, Path(tmp) / "out.zarr", way)
+                    times[way].append((wall, cpu, finish))
+                    stores[way] = files
             mb = sum(v.nbytes for v in flat.values()) / 1e6
-            same = stores[True] == stores[False]
-            print(f"{form}: {spec.size:,} points, {blocks} block(s) of {len(flat)} variables, "
-                  f"{mb:.1f} MB; the two ways' files {'identical' if same else 'DIFFER'}")
-            for through_zarr, label in ((True, "through zarr"), (False, "block files")):
-                walls = [1e3 * w for w, _ in times[through_zarr]]
-                cpus = [1e3 * c for _, c in times[through_zarr]]
-                print(f"  {label:13s} wall {statistics.median(walls):6.1f} ms "
-                      f"[{min(walls):.1f}-{max(walls):.1f}], CPU {statistics.median(cpus):6.1f} "
-                      f"ms [{min(cpus):.1f}-{max(cpus):.1f}]", flush=True)
-
+            same = all(stores[way] == stores[WAYS[0]] for way in WAYS)
+            print(f"{form}: {spec.size:,} points, {len(final.blocks)} block(s) of {len(flat)} "
+                  f"variables, {mb:.1f} MB; the ways' files {'identical' if same else 'DIFFER'}")
+            for way in WAYS:
+                cols = [[1e3 * x[k] for x in times[way]] for k in range(3)]
+                print(f"  {way:32s} " + ", ".join(
+                    f"{label} {statistics.median(v):6.1f} ms [{min(v):.1f}-{max(v):.1f}]"
+                    for label, v in zip(("wall", "CPU", "finishing"), cols)), flush=True)
 
 if __name__ == "__main__":
     main()

@@ -57,6 +57,19 @@ def _codec(meta, dtype):
                  shuffle=_SHUFFLES[config["shuffle"]], blocksize=config["blocksize"])
 
 
+def _start_writeback(fd):
+    """Ask the kernel to start writing the file's pages to disk now, without waiting (Linux:
+    `POSIX_FADV_DONTNEED` starts the writeback of dirty pages; clean ones may leave the page
+    cache). The final store is fsynced whole when the sweep ends; blocks already on disk make
+    that fsync shorter. A hint only: where it is not available nothing changes."""
+    advise = getattr(os, "posix_fadvise", None)
+    if advise is not None:
+        try:
+            advise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
+        except OSError:
+            pass
+
+
 def block_files(root, dtype):
     """`BlockFiles` of the data array stored at the folder `root`, or None when its metadata
     (`root/zarr.json`) is not the layout they know."""
@@ -113,5 +126,6 @@ class BlockFiles:
             f.write(self.codec.encode(full.astype(self.little, copy=False)))
         with open(path, "rb") as f:
             stored = self.codec.decode(f.read())
+            _start_writeback(f.fileno())
         stored = np.frombuffer(stored, dtype=self.little).astype(self.dtype, copy=False)
         return stored.reshape(self.chunks)[inside]
