@@ -95,14 +95,15 @@ class BlockFiles:
         self.root, self.dtype, self.chunks = Path(root), np.dtype(dtype), chunks
         self.fill, self.codec = fill, codec
         self.little = self.dtype.newbyteorder("<")  # the `bytes` codec's order
-        self.fill_bytes = np.full(chunks, fill, dtype=self.dtype).tobytes()
+        self.fill_item = np.array(fill, dtype=self.dtype).tobytes()
 
     def _all_fill(self, full):
+        """Whether every value of the block has the fill value's bits (NaN's, for floats)."""
         flat = full.reshape(-1)
-        size = self.dtype.itemsize
-        # The first value decides almost every block without a copy of the whole.
-        return (flat[:1].tobytes() == self.fill_bytes[:size]
-                and flat.tobytes() == self.fill_bytes)
+        if flat[:1].tobytes() != self.fill_item:  # decides almost every block at once
+            return False
+        bits = np.dtype(f"u{self.dtype.itemsize}")
+        return bool((flat.view(bits) == np.frombuffer(self.fill_item, bits)[0]).all())
 
     def path(self, corner):
         """The file of the block whose first element is at index `corner`."""
