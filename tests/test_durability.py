@@ -324,6 +324,44 @@ def test_final_zarr_in_many_blocks(tmp_path, monkeypatch, big_file, big_referenc
                 == (tmp_path / "zarr.zarr" / name).read_bytes()), name
 
 
+@pytest.mark.parametrize("way", ["block files", "through zarr"])
+def test_final_zarr_keeps_the_bits_of_other_nans(tmp_path, monkeypatch, big_file, way):
+    """A variable that is `-NaN` throughout (the NaN of `0 / 0` on x86, whose bits are not the
+    fill value's) reaches the output with its bits, whichever way its blocks are written: zarr
+    by default skips a block it finds NaN throughout and reads the fill value back, which the
+    bitwise check would refuse on every `--resume`."""
+    from springwing_jax.sweep import _blockfiles
+
+    real = _chunks.collect
+
+    def collect(spec, handle):
+        results = real(spec, handle)
+        results["phase"] = -np.full_like(results["phase"], np.nan)
+        return results
+
+    monkeypatch.setattr(_chunks, "collect", collect)
+    if way == "through zarr":
+        monkeypatch.setattr(_blockfiles, "block_files", lambda root, dtype: None)
+    ds = run_sweep(load_sweep(big_file), tmp_path / "nan.zarr", progress=False)
+    phase = ds["phase"].values
+    assert phase.tobytes() == (-np.full_like(phase, np.nan)).tobytes()
+
+
+def test_block_files_read_back_through_zarr(tmp_path, monkeypatch, big_file):
+    """The first block of every variable is also read back through zarr: a block file put
+    where zarr does not look (a wrong path, which the block files' own read-back cannot see)
+    stops the sweep before OUT appears, the chunks kept."""
+    from springwing_jax.sweep import _blockfiles
+
+    monkeypatch.setattr(_blockfiles.BlockFiles, "path",
+                        lambda self, corner: self.root / "c" / "misplaced")
+    spec = load_sweep(big_file)
+    out = tmp_path / "misplaced.zarr"
+    with pytest.raises(StoreFault, match="differs from its stored chunks"):
+        run_sweep(spec, out, progress=False)
+    assert not out.exists() and markers(out) == set(range(N_CHUNKS))
+
+
 @pytest.mark.parametrize("suffix", [".zarr", ".nc"])
 def test_final_checked_against_markers(tmp_path, monkeypatch, big_file, big_reference, suffix):
     """If the final Dataset read back differs from the stored chunks (whose checksums the

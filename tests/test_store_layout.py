@@ -140,7 +140,8 @@ def _blocks_of(values, chunks):
 
 
 @pytest.mark.parametrize("dtype", ["float64", "bool", "int32"])
-@pytest.mark.parametrize("shape,chunks", [((7, 5, 4), (3, 5, 4)), ((6,), (6,)), ((), ())])
+@pytest.mark.parametrize("shape,chunks", [((7, 5, 4), (3, 5, 4)), ((7, 5, 4), (3, 2, 4)),
+                                          ((6,), (6,)), ((), ())])
 def test_block_files_are_zarrs(tmp_path, dtype, shape, chunks):
     """`BlockFiles.write` writes each block's file byte for byte as zarr's `array[sl] = values`
     does: edge blocks cut short by the array (padded to the block shape with the fill value),
@@ -163,7 +164,7 @@ def test_block_files_are_zarrs(tmp_path, dtype, shape, chunks):
         assert stored.tobytes() == values[sl].tobytes()
         zarrs[sl] = values[sl]
     assert _files(tmp_path / "ours.zarr") == _files(tmp_path / "zarrs.zarr")
-    if len(shape) == 3:
+    if chunks == (3, 5, 4):
         assert "v/c/1/0/0" not in _files(tmp_path / "ours.zarr")
     for name in _files(tmp_path / "zarrs.zarr"):
         assert ((tmp_path / "ours.zarr" / name).read_bytes()
@@ -180,3 +181,26 @@ def test_block_files_know_one_layout_only(tmp_path):
 
     _twin_arrays(tmp_path, "float64", (4,), (2,), compressors=(ZstdCodec(level=1),))
     assert block_files(tmp_path / "ours.zarr" / "v", "float64") is None
+    # metadata of a shape it does not expect: None, not an exception
+    _twin_arrays(tmp_path, "float64", (4,), (2,))
+    meta_path = tmp_path / "zarrs.zarr" / "v" / "zarr.json"
+    meta = json.loads(meta_path.read_text())
+    assert block_files(meta_path.parent, "float64") is not None
+    for change in ({"data_type": {"name": "float64"}}, {"chunk_grid": {"name": "regular"}},
+                   {"codecs": ["bytes", "blosc"]}):
+        meta_path.write_text(json.dumps({**meta, **change}))
+        assert block_files(meta_path.parent, "float64") is None, change
+
+
+def test_block_files_keep_the_bits_of_other_nans(tmp_path):
+    """A block of NaNs whose bits are not the fill value's (`-NaN`, as `0 / 0` gives on x86) is
+    written, so a reader gets those bits back; zarr's default would skip it as empty."""
+    from springwing_jax.sweep._blockfiles import block_files
+
+    ours, _ = _twin_arrays(tmp_path, "float64", (4,), (2,))
+    values = -np.full(4, np.nan)
+    files = block_files(tmp_path / "ours.zarr" / "v", "float64")
+    for corner, sl in _blocks_of(values, (2,)):
+        assert files.write(corner, values[sl]).tobytes() == values[sl].tobytes()
+    assert np.asarray(ours[...]).tobytes() == values.tobytes()
+    assert "v/c/0" in _files(tmp_path / "ours.zarr")

@@ -9,9 +9,12 @@ and the output renamed. So a block is encoded here with the array's own codecs, 
 the `zarr.json` zarr wrote for it (little-endian bytes, then Blosc), written to the file zarr
 would write (`c/i/j/...`), read back, decoded and returned for the caller to compare bit for bit,
 as zarr's `array[sl] = values` then `array[sl]` would do: an edge block is padded to the block
-shape with the fill value, and a block that is the fill value throughout is not written (zarr's
-default, `write_empty_chunks=False`; a reader gets the fill value for it).
-`tests/test_store_layout.py` checks the files against zarr's own, byte for byte.
+shape with the fill value, and a block whose values all have the fill value's bits is not
+written (a reader gets the fill value for it). zarr's default (`write_empty_chunks=False`)
+skips a block by value instead, so it also drops a block of NaNs of another payload (the
+`-NaN` of `0 / 0`), which a reader then gets back as the canonical NaN; here such a block is
+written, and its bits survive. `tests/test_store_layout.py` checks the files against zarr's
+own, byte for byte (that needs numcodecs >= 0.16, with which zarr gives Blosc the item size).
 
 `block_files` returns None for an array whose metadata is not that one layout (another chunk
 key encoding or codec chain, a future zarr default); the caller then writes through zarr.
@@ -76,16 +79,20 @@ def block_files(root, dtype):
     root = Path(root)
     meta = json.loads((root / "zarr.json").read_text())
     dtype = np.dtype(dtype)
-    grid = meta.get("chunk_grid", {})
-    if (meta.get("chunk_key_encoding") != {"name": "default",
-                                           "configuration": {"separator": "/"}}
-            or grid.get("name") != "regular" or meta.get("storage_transformers")
-            or np.dtype(meta.get("data_type")) != dtype):
+    try:
+        grid = meta.get("chunk_grid", {})
+        if (meta.get("chunk_key_encoding") != {"name": "default",
+                                               "configuration": {"separator": "/"}}
+                or grid.get("name") != "regular" or meta.get("storage_transformers")
+                or np.dtype(meta.get("data_type")) != dtype):
+            return None
+        fill, codec = _fill(meta, dtype), _codec(meta, dtype)
+        chunks = tuple(int(n) for n in grid["configuration"]["chunk_shape"])
+    except (AttributeError, KeyError, TypeError, ValueError):  # metadata of another shape
         return None
-    fill, codec = _fill(meta, dtype), _codec(meta, dtype)
     if fill is None or codec is None:
         return None
-    return BlockFiles(root, dtype, tuple(grid["configuration"]["chunk_shape"]), fill, codec)
+    return BlockFiles(root, dtype, chunks, fill, codec)
 
 
 class BlockFiles:
@@ -121,7 +128,7 @@ class BlockFiles:
         path = self.path(corner)
         inside = tuple(slice(0, n) for n in values.shape)
         if self._all_fill(full):
-            return np.full(self.chunks, self.fill, dtype=self.dtype)[inside]
+            return np.full(values.shape, self.fill, dtype=self.dtype)
         os.makedirs(path.parent, exist_ok=True)
         with open(path, "wb") as f:
             f.write(self.codec.encode(full.astype(self.little, copy=False)))

@@ -24,7 +24,11 @@ and checked against the markers). Either is fsynced whole (every file and folder
 durable, or not at all. The blocks of a Zarr output are not fsynced one by one while the sweep
 runs: `--resume` rebuilds `final.zarr` from the marked chunks, so nothing rests on them until the
 rename, and one fsync of the whole store at the end costs less than one per block (the journal
-commits them together) and takes nothing from the solver while it runs.
+commits them together) and takes nothing from the solver while it runs. The writer asks the
+kernel to start writing each block file back as soon as it is written (a hint, not a sync), so
+that final fsync finds most of the store on disk; it is still that fsync that makes it durable.
+Each block's files are written as zarr writes them but without its array machinery
+(`_blockfiles.py`); the first block of every variable is also read back through zarr.
 
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
@@ -53,10 +57,10 @@ from ._layout import attributes
 
 SUFFIXES = (".zarr", ".nc")
 FINAL_BLOCK = 2**18  # elements per block of the final arrays (2 MiB of float64)
-# Every block costs the writer thread a Zarr write and a read-back, in the same process and on
-# the same 2 cores as the solve: with 256 KiB blocks the final store took about 28% of a
-# 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.sweep_writes`, measured
-# when each block was also fsynced as it was written).
+# Every block costs the writer thread a write and a read-back of each variable's file, in the
+# same process and on the same 2 cores as the solve: with 256 KiB blocks the final store took
+# about 28% of a 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.sweep_writes`,
+# measured when each block was also fsynced as it was written, and went through zarr).
 
 
 class StoreError(ValueError):
@@ -626,6 +630,7 @@ class FinalZarr:
         self.done = set()
         self.group = None
         self.files = {}  # name: `BlockFiles`, or None to write that variable through zarr
+        self.read_by_zarr = set()  # variables with a block file already read back through zarr
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
@@ -675,8 +680,13 @@ class FinalZarr:
             files = self.files[name]
             if files is not None:  # zarr's files, written without its array machinery
                 stored = files.write(corner, values)
+                if name not in self.read_by_zarr and _same_bits(stored, values):
+                    self.read_by_zarr.add(name)
+                    stored = self.group[name][sl]  # once per variable: as zarr reads it
             else:
-                array = self.group[name]
+                # Every block written, as block files are: zarr would skip one that is NaN
+                # throughout whatever the NaNs' bits, and read back other bits than stored.
+                array = self.group[name].with_config({"write_empty_chunks": True})
                 array[sl] = values
                 stored = array[sl]
             if not _same_bits(stored, values):
