@@ -348,9 +348,9 @@ def test_final_zarr_keeps_the_bits_of_other_nans(tmp_path, monkeypatch, big_file
 
 
 def test_block_files_read_back_through_zarr(tmp_path, monkeypatch, big_file):
-    """The first block of every variable is also read back through zarr: a block file put
-    where zarr does not look (a wrong path, which the block files' own read-back cannot see)
-    stops the sweep before OUT appears, the chunks kept."""
+    """The first block of one variable per data type is also read back through zarr: a block
+    file put where zarr does not look (a wrong path, which the block files' own read-back
+    cannot see) stops the sweep before OUT appears, the chunks kept."""
     from springwing_jax.sweep import _blockfiles
 
     monkeypatch.setattr(_blockfiles.BlockFiles, "path",

@@ -28,7 +28,8 @@ commits them together) and takes nothing from the solver while it runs. The writ
 kernel to start writing each block file back as soon as it is written (a hint, not a sync), so
 that final fsync finds most of the store on disk; it is still that fsync that makes it durable.
 Each block's files are written as zarr writes them but without its array machinery
-(`_blockfiles.py`); the first block of every variable is also read back through zarr.
+(`_blockfiles.py`); the first block of one variable of each data type is also read back
+through zarr.
 
 The lock is released by the kernel when the process ends, however it ends, so a killed sweep
 leaves no stale lock; a second sweep writing to the same output fails at once.
@@ -630,7 +631,7 @@ class FinalZarr:
         self.done = set()
         self.group = None
         self.files = {}  # name: `BlockFiles`, or None to write that variable through zarr
-        self.read_by_zarr = set()  # variables with a block file already read back through zarr
+        self.read_by_zarr = set()  # data types with a block file already read through zarr
 
     def start(self, done):
         """Write the layout, then every block the chunks `done` (stored earlier) complete."""
@@ -680,9 +681,11 @@ class FinalZarr:
             files = self.files[name]
             if files is not None:  # zarr's files, written without its array machinery
                 stored = files.write(corner, values)
-                if name not in self.read_by_zarr and _same_bits(stored, values):
-                    self.read_by_zarr.add(name)
-                    stored = self.group[name][sl]  # once per variable: as zarr reads it
+                if files.dtype not in self.read_by_zarr and _same_bits(stored, values):
+                    # Once per data type (the path and the codec follow from it), the block
+                    # as zarr reads it: each read through zarr costs a millisecond or two.
+                    self.read_by_zarr.add(files.dtype)
+                    stored = self.group[name][sl]
             else:
                 # Every block written, as block files are: zarr would skip one that is NaN
                 # throughout whatever the NaNs' bits, and read back other bits than stored.
