@@ -99,5 +99,6 @@ def main(argv=None):
                     f"{label} {statistics.median(v):6.1f} ms [{min(v):.1f}-{max(v):.1f}]"
                     for label, v in zip(("wall", "CPU", "finishing"), cols)), flush=True)
 
+
 if __name__ == "__main__":
     main()

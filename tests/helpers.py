@@ -292,3 +292,11 @@ def compile_cache_in_tmp(tmp_path_factory):
     mp.setenv("SPRINGWING_CACHE_DIR", str(cache))
     yield cache
     mp.undo()
+
+
+def file_tree(root):
+    """Every file under `root`, as `{path relative to root: its bytes}`: two trees compare equal
+    when they hold the same files, byte for byte."""
+    root = Path(root)
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}

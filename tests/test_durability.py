@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli, compile_cache_in_tmp
+from helpers import cli, compile_cache_in_tmp, file_tree
 from test_sweep import CHUNK, assert_same_results, sweep_toml
 
 from springwing_jax.sweep import (
@@ -315,13 +315,7 @@ def test_final_zarr_in_many_blocks(tmp_path, monkeypatch, big_file, big_referenc
     monkeypatch.setattr(_blockfiles, "block_files", lambda root, dtype: None)
     through = run_sweep(spec, tmp_path / "zarr.zarr", progress=False)
     assert_same_results(through, big_reference)
-    files = sorted(str(p.relative_to(tmp_path / "zarr.zarr"))
-                   for p in (tmp_path / "zarr.zarr").rglob("*") if p.is_file())
-    assert files == sorted(str(p.relative_to(tmp_path / "direct.zarr"))
-                           for p in (tmp_path / "direct.zarr").rglob("*") if p.is_file())
-    for name in files:
-        assert ((tmp_path / "direct.zarr" / name).read_bytes()
-                == (tmp_path / "zarr.zarr" / name).read_bytes()), name
+    assert file_tree(tmp_path / "direct.zarr") == file_tree(tmp_path / "zarr.zarr")
 
 
 @pytest.mark.parametrize("way", ["block files", "through zarr"])

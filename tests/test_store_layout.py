@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import file_tree
 
 from springwing_jax.sweep import parse_sweep
 from springwing_jax.sweep._chunks import output_variables
@@ -163,12 +164,9 @@ def test_block_files_are_zarrs(tmp_path, dtype, shape, chunks):
         stored = files.write(corner, values[sl])
         assert stored.tobytes() == values[sl].tobytes()
         zarrs[sl] = values[sl]
-    assert _files(tmp_path / "ours.zarr") == _files(tmp_path / "zarrs.zarr")
+    assert file_tree(tmp_path / "ours.zarr") == file_tree(tmp_path / "zarrs.zarr")
     if chunks == (3, 5, 4):
         assert "v/c/1/0/0" not in _files(tmp_path / "ours.zarr")
-    for name in _files(tmp_path / "zarrs.zarr"):
-        assert ((tmp_path / "ours.zarr" / name).read_bytes()
-                == (tmp_path / "zarrs.zarr" / name).read_bytes()), name
     assert np.asarray(ours[...]).tobytes() == values.tobytes()
 
 

@@ -30,7 +30,8 @@ _SHUFFLES = {"noshuffle": 0, "shuffle": 1, "bitshuffle": 2}
 _BLOSC_KEYS = {"typesize", "cname", "clevel", "shuffle", "blocksize"}
 
 
-def _fill(meta, dtype):
+def _stored_fill(meta, dtype):
+    """The fill value zarr recorded in the array's metadata, or None if not a plain one."""
     value = meta.get("fill_value")
     if dtype.kind == "f" and value == "NaN":
         return np.array(np.nan, dtype=dtype)
@@ -86,7 +87,7 @@ def block_files(root, dtype):
                 or grid.get("name") != "regular" or meta.get("storage_transformers")
                 or np.dtype(meta.get("data_type")) != dtype):
             return None
-        fill, codec = _fill(meta, dtype), _codec(meta, dtype)
+        fill, codec = _stored_fill(meta, dtype), _codec(meta, dtype)
         chunks = tuple(int(n) for n in grid["configuration"]["chunk_shape"])
     except (AttributeError, KeyError, TypeError, ValueError):  # metadata of another shape
         return None
