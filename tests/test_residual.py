@@ -3,6 +3,8 @@ which the implicit-function derivative of every solve uses, against forward mode
 integration (`jax.jacfwd` / `jax.jvp` of `residual`) and central differences, for all four
 model types, batched as the engine runs them; and the derivative rule's use of symbolic zeros."""
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -31,6 +33,7 @@ MODELS = {
 }
 
 
+@jax.jit
 def _roots(model):
     osc = jax.vmap(lambda m: m.canonical())(model)
     x = jax.vmap(lambda o: _shoot(o, CONFIG, model.solve_drive)[0])(osc)
@@ -41,25 +44,45 @@ def _with(osc, field, value):
     return eqx.tree_at(lambda o: getattr(o, field), osc, value)
 
 
+# Each test's batched computation is one jitted program, as the engine runs it (an eager vmap
+# compiles every primitive and every scan apart, which cost this file several times the time).
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _jacobians(osc, x, solve_drive, fields=FIELDS):
+    return jax.vmap(lambda o, z: residual_jacobians(o, z, CONFIG.steps, solve_drive, fields))(
+        osc, x)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _forward_mode(osc, x, solve_drive, fields):
+    """Forward mode through the integration: `jax.jacfwd` of `residual` by the unknowns and by
+    the oscillator's `fields` (one one-hot tangent per field: the derivative along each)."""
+
+    def one(o, z):
+        by_x = jax.jacfwd(lambda y: residual(o, y, CONFIG.steps, solve_drive))(z)
+
+        def of(v):
+            changed = eqx.tree_at(lambda q: [getattr(q, f) for f in fields], o, list(v))
+            return residual(changed, z, CONFIG.steps, solve_drive)
+
+        by_fields = jax.jacfwd(of)(jnp.stack([getattr(o, f) for f in fields]))
+        return by_x, {f: by_fields[:, i] for i, f in enumerate(fields)}
+
+    return jax.vmap(one)(osc, x)
+
+
 @pytest.mark.parametrize("name", MODELS)
 def test_jacobians_match_forward_mode_through_the_integration(name):
     model = MODELS[name]()
-    solve_drive, steps = model.solve_drive, CONFIG.steps
+    solve_drive = model.solve_drive
     osc, x = _roots(model)
-    jac, columns = jax.vmap(lambda o, z: residual_jacobians(o, z, steps, solve_drive))(osc, x)
-    want = jax.vmap(lambda o, z: jax.jacfwd(lambda y: residual(o, y, steps, solve_drive))(z))(
-        osc, x)
+    jac, columns = _jacobians(osc, x, solve_drive)
+    expected_fields = tuple(f for f in FIELDS if not (solve_drive and f == "drive"))
+    want, want_columns = _forward_mode(osc, x, solve_drive, expected_fields)
     scale = np.max(np.abs(np.asarray(want)))
     np.testing.assert_allclose(np.asarray(jac), np.asarray(want), rtol=0, atol=1e-13 * scale)
-    expected_fields = [f for f in FIELDS if not (solve_drive and f == "drive")]
     assert sorted(columns) == sorted(expected_fields)
     for field, column in columns.items():
-        def along(o, z, f=field):
-            value = getattr(o, f)
-            return jax.jvp(lambda v: residual(_with(o, f, v), z, steps, solve_drive),
-                           (value,), (jnp.ones_like(value),))[1]
-
-        want = np.asarray(jax.vmap(along)(osc, x))
+        want = np.asarray(want_columns[field])
         np.testing.assert_allclose(np.asarray(column), want, rtol=0,
                                    atol=1e-13 * max(np.max(np.abs(want)), 1.0), err_msg=field)
 
@@ -69,9 +92,9 @@ def test_jacobians_match_central_differences():
     model = MODELS["nondimensional series"]()
     steps = CONFIG.steps
     osc, x = _roots(model)
-    jac, columns = jax.vmap(lambda o, z: residual_jacobians(o, z, steps, True))(osc, x)
+    jac, columns = _jacobians(osc, x, True)
     h = 1e-6
-    fn = jax.vmap(lambda o, z: residual(o, z, steps, True))
+    fn = jax.jit(jax.vmap(lambda o, z: residual(o, z, steps, True)))
     for k in range(3):
         e = jnp.zeros((1, 3)).at[0, k].set(h)
         fd = (fn(osc, x + e) - fn(osc, x - e)) / (2 * h)
@@ -84,8 +107,7 @@ def test_jacobians_match_central_differences():
 def test_only_the_fields_asked_for_are_integrated():
     model = MODELS["series"]()
     osc, x = _roots(model)
-    jac, columns = jax.vmap(
-        lambda o, z: residual_jacobians(o, z, CONFIG.steps, False, ("stiffness",)))(osc, x)
+    jac, columns = _jacobians(osc, x, False, ("stiffness",))
     assert list(columns) == ["stiffness"] and jac.shape == (3, 2, 2)
 
 
@@ -110,6 +132,6 @@ def test_the_derivative_rule_skips_zero_tangents_and_agrees_with_all_of_them():
 
         return jax.jacfwd(of)(leaves)[0]
 
-    one = np.asarray(jax.vmap(phase_by_stiffness)(osc))
-    every = np.asarray(jax.vmap(phase_by_all)(osc))
+    one = np.asarray(jax.jit(jax.vmap(phase_by_stiffness))(osc))
+    every = np.asarray(jax.jit(jax.vmap(phase_by_all))(osc))
     np.testing.assert_allclose(one, every, rtol=1e-12, atol=1e-14)
