@@ -112,10 +112,16 @@ def test_an_orbit_that_is_not_attracting_is_flagged(monkeypatch):
     from springwing_jax import _point
 
     model = sw.NondimensionalSeries(jnp.asarray(3.0), jnp.asarray(1.2), jnp.asarray(0.1))
-    for forced in (1.0, jnp.nan):
-        monkeypatch.setattr(_point, "floquet_modulus", lambda jac, f=forced: jnp.full(
-            jac.shape[:-2], f, dtype=jac.dtype))
-        r = jax.jit(lambda m: sw.solve_point(m))(model)
+
+    @jax.jit
+    def solve(m, forced):  # the forced modulus is an input: one compilation serves both
+        with monkeypatch.context() as patch:
+            patch.setattr(_point, "floquet_modulus", lambda jac: jnp.full(
+                jac.shape[:-2], forced, dtype=jac.dtype))
+            return sw.solve_point(m)
+
+    for forced in (1.0, np.nan):
+        r = solve(model, jnp.asarray(forced))
         assert bool(r.status == sw.Status.unstable), forced
         assert not bool(r.converged)
         assert np.isnan(float(r.efficiency)) and np.isnan(float(r.gain))
