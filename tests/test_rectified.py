@@ -36,7 +36,10 @@ def _efficiency(model):
     return jax.jit(jax.vmap(lambda m: sw.solve_point(m)))(model)
 
 
-@pytest.mark.parametrize("name", MODELS)
+# The sweeps' kind in the default tier, the other kinds in the slow one (each compiles two solves
+# of its own; `.ci/run` runs all four).
+@pytest.mark.parametrize("name", [next(iter(MODELS))] + [
+    pytest.param(name, marks=pytest.mark.slow) for name in list(MODELS)[1:]])
 def test_more_newton_steps_change_nothing(name, monkeypatch):
     model = MODELS[name]()
     default = _efficiency(model)

@@ -70,7 +70,12 @@ def _forward_mode(osc, x, solve_drive, fields):
     return jax.vmap(one)(osc, x)
 
 
-@pytest.mark.parametrize("name", MODELS)
+# The default tier keeps the two kinds furthest apart (non-dimensional series, whose drive
+# amplitude is solved for, and dimensional parallel, whose is not); the other two are slow
+# (each compiles its own Jacobians and forward-mode reference; `.ci/run` runs all four).
+@pytest.mark.parametrize("name", [
+    name if name in ("nondimensional series", "parallel")
+    else pytest.param(name, marks=pytest.mark.slow) for name in MODELS])
 def test_jacobians_match_forward_mode_through_the_integration(name):
     model = MODELS[name]()
     solve_drive = model.solve_drive
