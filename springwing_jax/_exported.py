@@ -113,16 +113,16 @@ def exported_resonance(config=SolverConfig(), cache_dir=None):
     """`values (dict, user units, a dimensional series system) -> (resonance, gains)`:
     `resonance` a dict of every `Resonance` observable (floats; flags as 0/1), `gains` the
     kinematic gains at `PAPER_FREQUENCIES` (for the paper's polynomial estimate). One exported
-    function, as `exported_point`, so that `springwing resonance` never traces the search."""
-    from ._resonance import PAPER_FREQUENCIES, Resonance, resonance, sampled_gains
+    function, as `exported_point`, so that `springwing resonance` never traces the search; the
+    gains come from the search's own loop (`resonance_and_gains`), not a second solver."""
+    from ._resonance import PAPER_FREQUENCIES, Resonance, resonance_and_gains
 
     names = parameter_names("series", "dimensional")
     keys = tuple(observables(Resonance))
 
     def run(x):
         system = make_model("series", "dimensional", dict(zip(names, x)))
-        res = resonance(system, config)
-        gains = sampled_gains(system, PAPER_FREQUENCIES, config)
+        res, gains = resonance_and_gains(system, config, PAPER_FREQUENCIES)
         return jnp.concatenate([jnp.stack(_fields(res, keys, x.dtype)), gains.astype(x.dtype)])
 
     call = _cached("resonance", jax.jit(run), len(names), tuple(config.to_dict().values()),

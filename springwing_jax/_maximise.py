@@ -3,7 +3,8 @@
 A coarse scan brackets the maximum, bisection on the sign of the exact derivative pins it down
 (48 halvings: 4e-15 of the bracket), and optionally two more bisections find where the function
 falls to half its maximum on either side (the resonance width). Bisection cannot leave its
-bracket and needs only signs, which are exact.
+bracket and needs only signs, which are exact. Values at further points (`also_at`: the
+resonance command's fixed frequency grid) come from the same loop after the search.
 
 Every evaluation goes through ONE loop body that computes the value, its forward-mode
 derivative and auxiliary outputs together, so the steady-state solver is compiled once per
@@ -21,7 +22,8 @@ from ._tracing import anchor, carried_like
 class Search(eqx.Module):
     """Result of `search`: the maximiser `x`, `value` and `aux` there; `lower` and `upper`
     half-maximum crossings (NaN unless requested and bracketed); flags `ok` (maximum bracketed
-    inside the grid, derivative sign change), `has_lower`, `has_upper`."""
+    inside the grid, derivative sign change), `has_lower`, `has_upper`; `also` the values at
+    `also_at` (empty without it)."""
 
     x: jnp.ndarray
     value: jnp.ndarray
@@ -31,6 +33,7 @@ class Search(eqx.Module):
     ok: jnp.ndarray
     has_lower: jnp.ndarray
     has_upper: jnp.ndarray
+    also: jnp.ndarray
 
 
 class _SearchState(eqx.Module):
@@ -53,9 +56,10 @@ class _SearchState(eqx.Module):
     has_lower: jnp.ndarray
     has_upper: jnp.ndarray
     i_peak: jnp.ndarray
+    also: jnp.ndarray
 
 
-def search(fn, grid, *, half_width=False, iters=48):
+def search(fn, grid, *, half_width=False, iters=48, also_at=None):
     """Maximise `fn` over the span of the increasing 1-D `grid`.
 
     **Arguments:**
@@ -64,13 +68,20 @@ def search(fn, grid, *, half_width=False, iters=48):
     - `grid`: the bracketing scan.
     - `half_width`: also locate where `value` falls to half its maximum below and above.
     - `iters`: bisection steps per stage.
+    - `also_at`: optional 1-D points where `value` is wanted too (`Search.also`), evaluated
+      after the search by the same loop body: one trace and one compilation of `fn` serve
+      both, where a separate evaluation would compile `fn` again.
 
     **Returns:** a `Search`.
     """
     n = grid.shape[0]
     stages = 3 if half_width else 1
-    total = n + stages * iters
+    searched = n + stages * iters  # iterations of the search proper; then `also_at`
+    also_at = jnp.zeros((0,), grid.dtype) if also_at is None else jnp.asarray(also_at,
+                                                                             grid.dtype)
+    total = searched + also_at.shape[0]
     idx = jnp.arange(n)
+    also_idx = searched + jnp.arange(also_at.shape[0])
 
     def traced(x):
         (v, aux), (dv, _) = jax.jvp(fn, (x,), (jnp.ones_like(x),))
@@ -97,11 +108,15 @@ def search(fn, grid, *, half_width=False, iters=48):
         peak_aux=jax.tree.map(lambda s: carried_like(jnp.zeros(s.shape, s.dtype), ref), aux0),
         lower=zero, upper=zero, ok=false, has_lower=false, has_upper=false,
         i_peak=carried_like(0, ref),
+        also=carried_like(jnp.full(also_at.shape, jnp.nan, grid.dtype), ref),
     )
 
     def body(i, c):
         scanning = i < n
         x = jnp.where(scanning, grid[jnp.minimum(i, n - 1)], 0.5 * (c.a + c.b))
+        if also_at.shape[0]:
+            x = jnp.where(i < searched, x, also_at[jnp.clip(i - searched, 0,
+                                                            also_at.shape[0] - 1)])
         v, dv, aux = value_and_derivative(x)
         vals = jnp.where(scanning & (idx == i), jnp.where(jnp.isfinite(v), v, -jnp.inf), c.vals)
         ders = jnp.where(scanning & (idx == i), dv, c.ders)
@@ -143,10 +158,12 @@ def search(fn, grid, *, half_width=False, iters=48):
         a = jnp.where(end_lower, peak_x, a)
         b = jnp.where(end_lower, grid[jnp.min(jnp.where(above, idx, n - 1))], b)
         ca = jnp.where(end_lower, 1.0, ca)
-        upper = jnp.where(i == total - 1, x, c.upper)
+        upper = jnp.where(i == searched - 1, x, c.upper)
+        also = jnp.where(also_idx == i, v, c.also)
         return _SearchState(vals=vals, ders=ders, a=a, b=b, ca=ca, half=half, peak_x=peak_x,
                             peak_v=peak_v, peak_aux=peak_aux, lower=lower, upper=upper, ok=ok,
-                            has_lower=has_lower, has_upper=has_upper, i_peak=i_peak)
+                            has_lower=has_lower, has_upper=has_upper, i_peak=i_peak,
+                            also=also)
 
     c = jax.lax.fori_loop(0, total, body, init)
     nan = jnp.full((), jnp.nan, grid.dtype)
@@ -159,4 +176,5 @@ def search(fn, grid, *, half_width=False, iters=48):
         ok=c.ok,
         has_lower=c.has_lower & half_width,
         has_upper=c.has_upper & half_width,
+        also=c.also,
     )

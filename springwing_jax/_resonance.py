@@ -67,6 +67,19 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
 
     **Returns:** a `Resonance`.
     """
+    return resonance_and_gains(system, config, scan_points=scan_points, span=span)[0]
+
+
+def resonance_and_gains(system, config=SolverConfig(), frequencies=(), *, scan_points=48,
+                        span=(0.1, 4.0)):
+    """`resonance(system, ...)` and the kinematic gains at `frequencies` (Hz, a fixed 1-D
+    grid: what `sampled_gains` returns), from one search: the gains are evaluated by the
+    search's own loop body after it (`search(also_at=...)`), so that the solver is traced and
+    compiled once for both (`springwing resonance` reports the paper's polynomial estimate
+    from `PAPER_FREQUENCIES` beside the exact peak).
+
+    **Returns:** `(Resonance, gains)`.
+    """
     if not isinstance(system, SeriesSpringWing):
         raise TypeError(f"resonance: system must be a SeriesSpringWing (a dimensional series "
                         f"system), got {type(system).__name__}")
@@ -78,7 +91,8 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
         return res.gain, res
 
     grid = f_n * jnp.geomspace(span[0], span[1], scan_points)
-    found = search(gain, grid, half_width=True)
+    found = search(gain, grid, half_width=True,
+                   also_at=np.asarray(frequencies, dtype=float).reshape(-1))
     peak = found.aux
     f_r = found.x
     converged = found.ok & peak.converged
@@ -96,7 +110,7 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
         efficiency=peak.efficiency,
         converged=converged,
         has_lower_half=found.has_lower,
-    )
+    ), found.also
 
 
 def polyfit_resonance(frequencies, gains, *, points=12, degree=5):

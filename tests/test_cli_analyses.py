@@ -74,6 +74,13 @@ def test_resonance_cli_against_scipy(capsys, monkeypatch):
     for key in ("resonant_frequency", "lower_frequency", "upper_frequency", "quality_factor"):
         assert out[key] == pytest.approx(ref[key], rel=LOCATION_RTOL), key
     assert out["natural_frequency"] == pytest.approx(ref["natural_frequency"], rel=1e-12)
+    # The paper's polynomial estimate, from gains the search's own loop evaluates, against the
+    # public `sampled_gains` (a solve of its own at each frequency).
+    gains = jax.jit(lambda s: sw.sampled_gains(s, sw.PAPER_FREQUENCIES))(
+        _series_system(a["params"], frequency=1.0))
+    f_poly, g_poly = sw.polyfit_resonance(sw.PAPER_FREQUENCIES, np.asarray(gains))
+    assert out["polyfit_resonant_frequency"] == pytest.approx(f_poly, rel=1e-10, abs=0)
+    assert out["polyfit_peak_gain"] == pytest.approx(g_poly, rel=1e-10, abs=0)
 
 
 def test_resonance_without_lower_half_maximum_has_no_q(capsys):

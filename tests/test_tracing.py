@@ -100,6 +100,25 @@ def test_broyden_batches_its_loop_once():
     assert len(calls) == 2
 
 
+def test_search_values_also_at_further_points_change_nothing_else():
+    """`also_at`'s values come from the same loop after the search: they equal the function
+    there, and the maximiser and both half-maximum crossings are those of the plain search."""
+    def fn(x):
+        return jnp.exp(-((x - 3.0) ** 2)), x
+
+    grid = jnp.linspace(0.0, 10.0, 16)
+    at = jnp.array([0.5, 2.9, 3.0, 7.25])
+    plain = jax.jit(lambda: search(fn, grid, half_width=True))()
+    more = jax.jit(lambda: search(fn, grid, half_width=True, also_at=at))()
+    np.testing.assert_allclose(np.asarray(more.also), np.exp(-(np.asarray(at) - 3.0) ** 2),
+                               rtol=1e-14, atol=0)
+    for name in ("x", "value", "lower", "upper", "ok", "has_lower", "has_upper"):
+        assert np.asarray(getattr(more, name)) == np.asarray(getattr(plain, name)), name
+    assert float(more.x) == pytest.approx(3.0, abs=1e-12)
+    assert float(more.upper) - 3.0 == pytest.approx(np.sqrt(np.log(2.0)), rel=1e-12)
+    assert plain.also.shape == (0,)
+
+
 def test_search_batches_its_loop_once():
     """The bracketing search's fori loop (its state starts as constants) is batched once per
     system, and still finds each system's maximum."""
