@@ -300,3 +300,9 @@ def file_tree(root):
     root = Path(root)
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
             if p.is_file()}
+
+
+def slow_except(names, keep):
+    """`names` as `parametrize` values, each not in `keep` marked `slow`: a per-kind check that
+    keeps some kinds in the default tier and runs the others in the slow one (`.ci/run`)."""
+    return [n if n in keep else pytest.param(n, marks=pytest.mark.slow) for n in names]

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import slow_except
 from scipy.integrate import solve_ivp
 
 import springwing_jax as sw
@@ -318,8 +319,7 @@ def _transients_of(model, same_method):
                             run.work_motor_net[-1] - run.work_motor_net[0])
 
 
-@pytest.mark.parametrize("kind", [STEP_KINDS[0]] + [pytest.param(k, marks=pytest.mark.slow)
-                                                   for k in STEP_KINDS[1:]])
+@pytest.mark.parametrize("kind", slow_except(STEP_KINDS, STEP_KINDS[:1]))
 def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
     """`step_response`'s fixed-step path (the engine's Dopri8 scan, `SWEEP_TRANSIENT`'s 64
     steps per period) against its adaptive rtol-1e-10 diffrax transient (`TransientConfig()`),

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import batched, random_dimensional
+from helpers import batched, random_dimensional, slow_except
 
 import springwing_jax as sw
 from springwing_jax import _rectified
@@ -38,8 +38,7 @@ def _efficiency(model):
 
 # The sweeps' kind in the default tier, the other kinds in the slow one (each compiles two solves
 # of its own; `.ci/run` runs all four).
-@pytest.mark.parametrize("name", [next(iter(MODELS))] + [
-    pytest.param(name, marks=pytest.mark.slow) for name in list(MODELS)[1:]])
+@pytest.mark.parametrize("name", slow_except(MODELS, ("non-dimensional series",)))
 def test_more_newton_steps_change_nothing(name, monkeypatch):
     model = MODELS[name]()
     default = _efficiency(model)

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import slow_except
 
 import springwing_jax as sw
 from springwing_jax._residual import FIELDS, residual, residual_jacobians
@@ -73,9 +74,7 @@ def _forward_mode(osc, x, solve_drive, fields):
 # The default tier keeps the two kinds furthest apart (non-dimensional series, whose drive
 # amplitude is solved for, and dimensional parallel, whose is not); the other two are slow
 # (each compiles its own Jacobians and forward-mode reference; `.ci/run` runs all four).
-@pytest.mark.parametrize("name", [
-    name if name in ("nondimensional series", "parallel")
-    else pytest.param(name, marks=pytest.mark.slow) for name in MODELS])
+@pytest.mark.parametrize("name", slow_except(MODELS, ("nondimensional series", "parallel")))
 def test_jacobians_match_forward_mode_through_the_integration(name):
     model = MODELS[name]()
     solve_drive = model.solve_drive
