@@ -38,9 +38,9 @@ _CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
 def compiler_options(backend=None):
     """Compile options for a `jax.jit` of the engine on `backend` (default: JAX's default
     backend): `jax.jit(jax.vmap(sw.solve_point), compiler_options=sw.compiler_options())`.
-    Empty except on a CPU, where they ask XLA for 512-bit vectors: about 1.6x faster solves of
-    a batch (`python -m benchmarks.chunk_options`), bitwise the same results
-    (`tests/test_transforms.py`).
+    Empty except on a CPU, where they ask XLA for 512-bit vectors: bitwise the same results
+    (`tests/test_transforms.py`), and about 1.6x faster solves of a batch on a CPU with AVX-512.
+    On one with AVX2 only they change nothing (`python -m benchmarks.chunk_options`).
 
     A compile option is per executable: it applies to the `jax.jit` that is given it, and a
     solve traced inside a caller's own `jax.jit` runs with the caller's options.
