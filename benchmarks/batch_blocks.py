@@ -12,12 +12,11 @@ results as the single call. Nothing is asserted about speed.
 """
 
 import argparse
-import time
 
 import jax
 import numpy as np
 
-from . import _problems
+from . import _harness, _problems
 
 _FIELDS = ("gain", "efficiency", "phase", "floquet_modulus", "work_motor_positive", "iterations")
 
@@ -29,6 +28,8 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args(argv)
     n = args.points
+    if n <= 0:
+        ap.error(f"--points must be positive, got {n}")
     sizes = [int(b) for b in args.blocks.split(",")]
     bad = [b for b in sizes if b <= 0 or n % b]
     if bad:
@@ -53,14 +54,9 @@ def main(argv=None):
         same = all(np.array_equal(results[b][f], results[first][f], equal_nan=True)
                    for f in _FIELDS)
         print(f"blocks of {b:,}: results bitwise equal to blocks of {first:,}: {same}")
-    wall = {b: [] for b in sizes}
-    cpu = {b: [] for b in sizes}
-    for _ in range(args.rounds):
-        for b, run in runs.items():
-            t, c = time.perf_counter(), time.process_time()
-            jax.block_until_ready(run())
-            wall[b].append(time.perf_counter() - t)
-            cpu[b].append(time.process_time() - c)
+    times = _harness.time_rounds(runs, {b: () for b in sizes}, args.rounds)
+    wall = {b: [w for w, _ in times[b]] for b in sizes}
+    cpu = {b: [c for _, c in times[b]] for b in sizes}
     print(f"{n:,} points of the W2 map, {args.rounds} interleaved rounds:")
     base = np.median(wall[first])
     for b in sizes:
