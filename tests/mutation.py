@@ -76,8 +76,8 @@ MUTANTS = [
      "return mass * chord**2 / 16 + mass * span**2 / 3",
      "return mass * span**2 / 3"),
     ("transposed Jacobian in the implicit-function derivative", "_steady.py",
-     "dx = -jnp.linalg.solve(jac, dr)",
-     "dx = -jnp.linalg.solve(jac.T, dr)"),
+     "dx = -_small_inverse(jac) @ dr",
+     "dx = -_small_inverse(jac.T) @ dr"),
     ("Q from the half-power width instead of the half-maximum", "_maximise.py",
      "below = (vals < v / 2) & (idx < i_peak)\n        half = jnp.where(end_peak, v / 2, c.half)",
      "below = (vals < v / 2**0.5) & (idx < i_peak)\n"
@@ -119,16 +119,36 @@ def apply(copy_root, file, old, new):
     path.write_text(text.replace(old, new))
 
 
-def check_patches(mutants):
+def patch_problem(mutant, package=PACKAGE):
+    """Why `mutant` does not apply to `package` (a `springwing_jax/` folder), or `None` when it
+    does: its file exists, its patch text occurs exactly once there, the replacement differs
+    from it, and the patched file still compiles (a mutant that is a syntax error would be
+    "killed" by any import, telling nothing about the tests). Reads files only; importing this
+    module runs nothing (`tests/test_mutation.py` calls this on every mutant)."""
+    name, file, old, new = mutant
+    path = Path(package) / file
+    if not path.exists():
+        return f"mutant {name!r}: {file} does not exist"
+    text = path.read_text()
+    count = text.count(old)
+    if count != 1:
+        return (f"mutant {name!r}: patch text occurs {count} times in {file} "
+                f"(must be exactly once): {old!r}")
+    if new == old:
+        return f"mutant {name!r}: the replacement is the patch text itself"
+    try:
+        compile(text.replace(old, new), str(path), "exec")
+    except SyntaxError as error:
+        return f"mutant {name!r}: the patched {file} does not compile: {error}"
+    return None
+
+
+def check_patches(mutants, package=PACKAGE):
     """Fail loudly, before any test runs, if a mutant no longer applies to the package."""
-    for name, file, old, _ in mutants:
-        path = PACKAGE / file
-        if not path.exists():
-            raise PatchError(f"mutant {name!r}: {file} does not exist")
-        count = path.read_text().count(old)
-        if count != 1:
-            raise PatchError(f"mutant {name!r}: patch text occurs {count} times in {file} "
-                             f"(must be exactly once): {old!r}")
+    for mutant in mutants:
+        problem = patch_problem(mutant, package)
+        if problem is not None:
+            raise PatchError(problem)
 
 
 def run_mutant(mutant, cache_dir, keep=False):
