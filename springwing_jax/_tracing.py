@@ -9,7 +9,7 @@ of the whole Runge-Kutta body, and more under nested transformations. Starting s
 "like" the state they will depend on makes the first trace the last; the values are unchanged
 (`carried_like`).
 Tracing `minimum_gradient_stiffness` under `vmap` took 53 s of CPU before and 25 s after
-(`python -m benchmarks.trace_cost`; benchmarks/README.md).
+(`python -m benchmarks.studies.trace_cost`; benchmarks/README.md).
 """
 
 import jax

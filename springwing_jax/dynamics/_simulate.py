@@ -51,8 +51,9 @@ class TransientConfig(eqx.Module):
     integrator instead (`fixed_step_transient`; with Dopri8 its per-period amplitudes and works
     equal this path's to 1e-10, `tests/test_dynamics.py`): under `vmap` the loop of
     `diffeqsolve` costs about 100x the scan per point per step on a system this small (`python -m
-    benchmarks.step_cost --baseline`). The `step_response` docstring gives the method's
-    measured accuracy against the adaptive solve (`python -m benchmarks.step_cost --accuracy`).
+    benchmarks.studies.step_cost --baseline`). The `step_response` docstring gives the method's
+    measured accuracy against the adaptive solve
+    (`python -m benchmarks.studies.step_cost --accuracy`).
     """
 
     solver: str = eqx.field(static=True, default="dopri8")

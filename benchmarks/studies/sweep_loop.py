@@ -1,5 +1,5 @@
 """A sweep's chunk loop against the bare chunk loop, per checkout:
-`python -m benchmarks.sweep_loop [TREE ...] [--rounds 3]`.
+`python -m benchmarks.studies.sweep_loop [TREE ...] [--rounds 3]`.
 
 For each tree (a checkout of the package, put first on `PYTHONPATH`; default: this one), a
 child process (`compare_commits.run_in_tree`) runs, after one small warm sweep, two
@@ -26,8 +26,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from .compare_commits import run_in_tree
-from .w3_sweep_scaling import _SUMMARY, nondimensional_toml, sweep_toml
+from ..compare_commits import run_in_tree
+from ..w3_sweep_scaling import _SUMMARY, nondimensional_toml, sweep_toml
 
 # argv: tree, then sweep files: the warm-up, then the timed ones. Prints one JSON line.
 LOOP = r'''

@@ -1,6 +1,6 @@
 """Tracing and compile cost of the package's programs, two checkouts side by side.
 
-`python -m benchmarks.trace_cost OLD_TREE NEW_TREE [--rounds 2] [--programs a,b]` runs,
+`python -m benchmarks.studies.trace_cost OLD_TREE NEW_TREE [--rounds 2] [--programs a,b]` runs,
 alternately, one child process per tree and program (PYTHONPATH=tree). Each child traces and
 lowers one vmapped program (`jax.jit(...).lower`) and compiles it with XLA, and reports the
 process CPU seconds of each phase: CPU time, unlike wall time, does not count the time a shared
@@ -19,7 +19,7 @@ import os
 import statistics
 import sys
 
-from .compare_commits import run_in_tree
+from ..compare_commits import run_in_tree
 
 PROGRAMS = ("point", "grad", "optimal", "resonance", "minimum_gradient")
 
@@ -56,7 +56,7 @@ def child(tree, program):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m benchmarks.trace_cost")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.studies.trace_cost")
     p.add_argument("old")
     p.add_argument("new")
     p.add_argument("--rounds", type=int, default=2)

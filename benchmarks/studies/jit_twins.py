@@ -1,6 +1,6 @@
 """A Python loop over points with a `_jit` twin, against plain `equinox.filter_jit`.
 
-`python -m benchmarks.jit_twins [--points 4] [--analysis point|resonance]` solves the same
+`python -m benchmarks.studies.jit_twins [--points 4] [--analysis point|resonance]` solves the same
 `--points` dimensional series wings, each built from Python floats with a new stiffness, in one
 process: first through `equinox.filter_jit` of the un-jitted function (the baseline: it holds the
 Python floats static, so it compiles once per value), then through the package's twin
@@ -47,7 +47,7 @@ def _loop(fn, stiffnesses, field):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m benchmarks.jit_twins", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m benchmarks.studies.jit_twins", description=__doc__)
     p.add_argument("--points", type=int, default=4)
     p.add_argument("--analysis", choices=("point", "resonance"), default="point")
     args = p.parse_args(argv)

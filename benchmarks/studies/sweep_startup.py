@@ -1,4 +1,4 @@
-"""Where a sweep's start-up goes: `python -m benchmarks.sweep_startup [N_PER_AXIS]`.
+"""Where a sweep's start-up goes: `python -m benchmarks.studies.sweep_startup [N_PER_AXIS]`.
 
 Runs `springwing sweep` on a non-dimensional series grid over the W2 box (`N_PER_AXIS`^3
 points, default 47, about 1e5) as a subprocess, twice with the same temporary compilation
@@ -21,7 +21,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from .w3_sweep_scaling import import_floor, nondimensional_toml
+from ..w3_sweep_scaling import import_floor, nondimensional_toml
 
 # Run in the sweep's process: wraps the steps with timestamps (seconds since the interpreter
 # started the script) and prints them as `@ seconds thread what` on stderr at the end.
@@ -143,4 +143,7 @@ def main(n=47):
 
 
 if __name__ == "__main__":
+    from . import print_help_if_asked
+
+    print_help_if_asked(__doc__, sys.argv)
     main(*(int(a) for a in sys.argv[1:]))

@@ -1,5 +1,5 @@
 """The final Zarr store's compressor, candidates side by side on real sweep outputs:
-`python -m benchmarks.codecs [--points 100000]`.
+`python -m benchmarks.studies.codecs [--points 100000]`.
 
 Solves W3's non-dimensional and dimensional grids of `--points` points in memory
 (`run_sweep(spec)`), takes one final block's worth (`_store.FINAL_BLOCK` values) of every data
@@ -24,7 +24,7 @@ from numcodecs import Blosc, Zstd
 
 from springwing_jax.sweep import _store, parse_sweep, run_sweep
 
-from .w3_sweep_scaling import sweep_toml
+from ..w3_sweep_scaling import sweep_toml
 
 CODECS = {
     "zstd level 3 (zarr 3's default)": Zstd(level=0),

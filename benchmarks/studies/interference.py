@@ -1,4 +1,5 @@
-"""What a little work on another thread costs the solver: `python -m benchmarks.interference`.
+"""What a little work on another thread costs the solver:
+`python -m benchmarks.studies.interference`.
 
 Times the sweep chunk function (`jit(vmap(solve_point))`, non-dimensional series, W2 box,
 8,192 points a chunk, the engine's compile options) on 20 chunks in a row, alternately alone
@@ -32,7 +33,7 @@ def main(argv=None):
 
     from springwing_jax.sweep import _chunks, parse_sweep
 
-    from .w3_sweep_scaling import nondimensional_toml
+    from ..w3_sweep_scaling import nondimensional_toml
 
     spec = parse_sweep(tomllib.loads(nondimensional_toml(100, 100, 100)))
     fn = _chunks.traced_chunk(spec.analysis, spec.model, spec.form,

@@ -1,5 +1,5 @@
 """The sweep chunk function with and without the engine's XLA:CPU compile options:
-`python -m benchmarks.chunk_options [N]`.
+`python -m benchmarks.studies.chunk_options [N]`.
 
 Times the sweep's own chunk function (`sweep._chunks.traced_chunk`, compiled with
 `_integrate.compiler_options()`: 512-bit vectors) against the same `jit(vmap(solve_point))`
@@ -49,4 +49,7 @@ def main(n=4096, rounds=2):
 
 
 if __name__ == "__main__":
+    from . import print_help_if_asked
+
+    print_help_if_asked(__doc__, sys.argv)
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 4096)

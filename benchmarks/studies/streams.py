@@ -1,5 +1,5 @@
 """A sweep's chunks solved one call after another against several at once, in process:
-`python -m benchmarks.streams [--points 100000] [--form nondimensional] [--streams 1,2,3]
+`python -m benchmarks.studies.streams [--points 100000] [--form nondimensional] [--streams 1,2,3]
 [--rounds 3]`.
 
 Over W3's grid of that size and form (`w3_sweep_scaling.sweep_toml`), every chunk of the grid
@@ -27,7 +27,7 @@ import numpy as np
 
 from springwing_jax.sweep import _chunks, _run, parse_sweep
 
-from .w3_sweep_scaling import sweep_toml
+from ..w3_sweep_scaling import sweep_toml
 
 
 def _serial(spec, fn, todo):

@@ -1,5 +1,5 @@
 """The final Zarr store's blocks written through zarr and as block files:
-`python -m benchmarks.final_blocks [--points 100000] [--rounds 5]`.
+`python -m benchmarks.studies.final_blocks [--points 100000] [--rounds 5]`.
 
 Solves W3's non-dimensional and dimensional grids of `--points` points in memory, stores their
 chunks in a work store (`WorkStore.write_chunk`, as a sweep does), then writes the whole final
@@ -27,7 +27,7 @@ import numpy as np
 
 from springwing_jax.sweep import _blockfiles, _store, parse_sweep, run_sweep
 
-from .w3_sweep_scaling import sweep_toml
+from ..w3_sweep_scaling import sweep_toml
 
 
 def _cpu():

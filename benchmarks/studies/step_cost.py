@@ -1,6 +1,6 @@
 """Cost and accuracy of the step-response sweep analysis.
 
-`python -m benchmarks.step_cost [N]`: `jit(vmap(step_response))` with the sweeps' fixed-step
+`python -m benchmarks.studies.step_cost [N]`: `jit(vmap(step_response))` with the sweeps' fixed-step
 transient (`SWEEP_TRANSIENT`, 64 steps per period, 20% step) over N non-dimensional points
 (default 512; N in [1, 10], K_hat in [0.8, 2], gamma 0.1), for 1 and for 40 periods after the
 step: compile time and the median of 3 warm runs (`_harness`). The difference of the two runs
@@ -8,16 +8,16 @@ over 39 x 64 steps is the transient loop's cost per point per step; the 40-perio
 projected time of 1e4 points. With `N >= 10000` it also times the whole thing cold, compile
 included, once: the W5 target (`python -m benchmarks --only W5` runs the same analysis).
 
-`python -m benchmarks.step_cost --accuracy`: the figures of `step_response`'s accuracy
+`python -m benchmarks.studies.step_cost --accuracy`: the figures of `step_response`'s accuracy
 paragraph: on 60 points (`N` 1..10, `K_hat` 0.8..2, `gamma` 0..0.3, 40 periods, 20% step), the
 largest relative error of a per-period amplitude and of `transient_energy` against the adaptive
 rtol-1e-10 transient (`TransientConfig()`, diffrax), and at how many points the rise periods
 agree, for 32 to 256 fixed steps per period; the same for 64 parallel points; and the paper's
 wing (30 -> 40 deg) against a scipy DOP853 transient.
 
-`python -m benchmarks.step_cost --baseline [N]`: the transient loop's cost per point per step on
-the engine's scan against the fixed-step `diffrax.diffeqsolve` path (`transient`), same process,
-N points (default 64).
+`python -m benchmarks.studies.step_cost --baseline [N]`: the transient loop's cost per point per
+step on the engine's scan against the fixed-step `diffrax.diffeqsolve` path (`transient`), same
+process, N points (default 64).
 """
 
 import sys
@@ -31,7 +31,7 @@ import springwing_jax as sw
 from springwing_jax import dynamics as dy
 from springwing_jax.dynamics._step import SWEEP_TRANSIENT
 
-from ._harness import compile_jit, time_warm
+from .._harness import compile_jit, time_warm
 
 RATIO = 1.2
 
@@ -106,7 +106,7 @@ def _paper_wing():
     Simpson quadrature of 4001 dense samples."""
     from scipy.integrate import simpson, solve_ivp
 
-    from ._baselines import _scipy_rhs
+    from .._baselines import _scipy_rhs
 
     inertia, k, drag, loss, f = 11.5e-3, 0.416, 1.07e-3, 0.1, 1.0
     a0, a1, periods = np.deg2rad(30.0), np.deg2rad(40.0), 40
@@ -176,6 +176,9 @@ def baseline(n=64):
 
 
 if __name__ == "__main__":
+    from . import print_help_if_asked
+
+    print_help_if_asked(__doc__, sys.argv)
     if sys.argv[1:] == ["--accuracy"]:
         accuracy()
     elif sys.argv[1:2] == ["--baseline"]:

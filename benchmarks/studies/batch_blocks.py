@@ -1,5 +1,5 @@
 """One large `jit(vmap(solve_point))` call against the same points solved in blocks:
-`python -m benchmarks.batch_blocks [--points 100000] [--blocks 100000,50000,25000,10000]
+`python -m benchmarks.studies.batch_blocks [--points 100000] [--blocks 100000,50000,25000,10000]
 [--rounds 5]`.
 
 Solves W2's non-dimensional map (the first `--points` of it, ordered N, K_hat, gamma) with the
@@ -16,13 +16,13 @@ import argparse
 import jax
 import numpy as np
 
-from . import _harness, _problems
+from .. import _harness, _problems
 
 _FIELDS = ("gain", "efficiency", "phase", "floquet_modulus", "work_motor_positive", "iterations")
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.batch_blocks")
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.studies.batch_blocks")
     ap.add_argument("--points", type=int, default=100_000)
     ap.add_argument("--blocks", default="100000,50000,25000,10000")
     ap.add_argument("--rounds", type=int, default=5)

@@ -1,4 +1,4 @@
-"""What the stores cost a sweep: `python -m benchmarks.sweep_writes [N_PER_AXIS]`.
+"""What the stores cost a sweep: `python -m benchmarks.studies.sweep_writes [N_PER_AXIS]`.
 
 Runs one non-dimensional series sweep over the W2 box (`N_PER_AXIS`^3 points, default 100, so
 1e6) in this process with `run_sweep(spec, out)` three ways, after one small warm sweep that
@@ -62,4 +62,7 @@ def main(n=100):
 
 
 if __name__ == "__main__":
+    from . import print_help_if_asked
+
+    print_help_if_asked(__doc__, sys.argv)
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 100)
