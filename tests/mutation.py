@@ -30,7 +30,8 @@ PACKAGE = ROOT / "springwing_jax"
 # closed forms and physics helpers (no solver), the engine against the scipy fixture for the
 # dimensional series and non-dimensional parallel kinds (one jit(vmap) each), the CLI `point`
 # (degrees) and `resonance` against scipy, and `jax.jvp` of the dimensional series model
-# against the fixture's reference differences.
+# against the fixture's reference differences; last, the step response's rise periods against
+# a scipy transient on two series systems where 50% and 63% are crossed in different periods.
 FAST = [
     "tests/test_closed_forms.py::test_added_mass_inertia_paper_value",
     "tests/test_closed_forms.py::test_added_mass_inertia_is_the_cylinder_integral",
@@ -50,6 +51,7 @@ FAST = [
     "tests/test_cli_analyses.py::test_resonance_cli_against_scipy",
     "tests/test_gradients_reference.py::test_jvp_against_reference_differences"
     "[dimensional-series]",
+    "tests/test_step_rise.py::test_rise_periods_where_the_threshold_decides_the_count",
 ]
 
 # (name, file relative to springwing_jax/, exact old text, new text)
@@ -100,6 +102,9 @@ MUTANTS = [
     ("structural power without the loss factor", "_canonical.py",
      "return self.loss * self.stiffness * rate**2",
      "return self.stiffness * rate**2"),
+    ("rise periods counted at 50% instead of 63% of the step", "dynamics/_step.py",
+     "rise_periods_63=jnp.where(ok, _first_period(fraction, 0.63), nan),",
+     "rise_periods_63=jnp.where(ok, _first_period(fraction, 0.5), nan),"),
 ]
 
 
