@@ -1,4 +1,5 @@
-"""Make the synthetic flapper recordings in `examples/trials/` (for the README's worked example).
+"""Make the synthetic flapper recordings in `examples/trials/` (for the worked example of
+`docs/tutorials/measured-trials.md`).
 
 The rig is the paper's series system (Lynch et al. 2021: I = 11.5e-3 kg m^2, k = 0.416 N m/rad,
 Gamma = 1.07e-3 N m s^2) with a spring loss factor gamma = 0.1, PLUS a small Coulomb friction

@@ -1,7 +1,16 @@
 """Figures of sweep results (matplotlib, Agg backend): heatmaps of 2-D slices (`heatmap`) and
-line plots of one variable against a dimension or another variable (`line_plot`)."""
+line plots of one variable against a dimension or another variable (`line_plot`).
+
+Drawn in the package style (`springwing_jax.style`, as `springwing figures`): every axis, colour
+bar and title says what it shows in the words of the quantity's own declaration (an
+observable's description and unit, stored by the sweep; a parameter's, from the model), and a
+heatmap of a dimensional series sweep over frequency shows the exact resonance (`resonance`) of
+each row where the Dataset fixes every parameter of the system.
+"""
 
 import numpy as np
+
+from . import style
 
 
 class PlotError(ValueError):
@@ -47,57 +56,133 @@ def slice_2d(ds, var, x, y, sel=None):
     return da.transpose(y, x), chosen
 
 
+def describe(ds, name):
+    """`(description, unit)` of a data variable (its stored `long_name` and `units`) or of a
+    parameter coordinate (the model's declaration of it; the unit as stored)."""
+    from ._parameters import _DECLARED, FLOW
+
+    attrs = ds[name].attrs
+    unit = attrs.get("units", "")
+    description = attrs.get("long_name")
+    if description is None:
+        declared = {**_DECLARED, **FLOW}.get(name)
+        description = declared["description"] if declared else name.replace("_", " ")
+    return description, unit
+
+
+def axis_label(ds, name, width=48):
+    """`description (unit)` of `name`, wrapped at `width` characters; "(-)" if dimensionless."""
+    import textwrap
+
+    description, unit = describe(ds, name)
+    return "\n".join(textwrap.wrap(style.label(description, unit), width))
+
+
+def _title(ds, var, chosen):
+    description, _ = describe(ds, var)
+    title = description[:1].upper() + description[1:]
+    model, form = ds.attrs.get("model"), ds.attrs.get("form")
+    about = f"{form} {model} model" if model and form else ""
+    fixed = ", ".join(f"{k} = {v:g}" + (f" {u}" if (u := ds[k].attrs.get("units", ""))
+                                         not in ("", "1") else "")
+                      for k, v in chosen.items())
+    second = "; ".join(part for part in (about, fixed) if part)
+    return title + ("\n" + second if second else "")
+
+
+def _parameter_values(ds, y, chosen):
+    """The series dimensional system's parameters along `y` (arrays of its length), from the
+    Dataset's dimensions (`y`, `chosen`) and scalar coordinates, or None if one is missing."""
+    from ._parameters import parameter_names
+
+    values = {}
+    n = ds.sizes[y]
+    for name in parameter_names("series", "dimensional"):
+        if name == "frequency":
+            continue
+        if name == y:
+            v = np.asarray(ds[y].values, dtype=float)
+        elif name in chosen:
+            v = np.full(n, float(ds[name].sel({name: chosen[name]}, method="nearest")))
+        elif name in ds.coords and ds[name].ndim == 0:
+            v = np.full(n, float(ds[name].values))
+        else:
+            return None
+        values[name] = v
+    return values
+
+
+def exact_resonance(ds, x, y, chosen):
+    """The resonant frequency (Hz) of each `y` row of a dimensional series Dataset plotted over
+    `x = frequency`, from `resonance_jit` at the row's parameters; None where the data do not
+    fix the system (another model or form, `x` not the frequency, a parameter missing) or it has
+    no resonance (no drag or no stiffness). NaN where a search did not converge."""
+    if not (ds.attrs.get("model") == "series" and ds.attrs.get("form") == "dimensional"
+            and x == "frequency" and y in ds.dims):
+        return None
+    values = _parameter_values(ds, y, chosen)
+    if values is None or np.any(values["drag"] <= 0) or np.any(values["stiffness"] <= 0):
+        return None
+    if any(k.startswith("flow_") for k in ds.coords):
+        return None
+    from ._resonance import resonance_jit
+    from .models import SeriesSpringWing
+
+    out = []
+    for i in range(ds.sizes[y]):
+        wing = SeriesSpringWing(
+            inertia=values["inertia"][i], stiffness=values["stiffness"][i],
+            drag=values["drag"][i], loss=values["loss"][i],
+            motor_amplitude=float(np.deg2rad(values["motor_amplitude"][i])), frequency=1.0)
+        r = resonance_jit(wing)
+        out.append(float(r.resonant_frequency) if bool(r.converged) else np.nan)
+    return np.asarray(out)
+
+
 def heatmap(ds, var, x, y, out, *, sel=None, peak_line=None):
     """Draw `var` over (`x`, `y`) with contour lines and a colour bar; write PNG or PDF.
 
-    For series dimensional results plotted over frequency, `peak_line` (default: on) overlays
-    the sampled peak-gain frequency per value of `y`.
+    For dimensional series results plotted over frequency, `peak_line` (default: on) overlays
+    the resonant frequency of each row of `y`: the exact one (`resonance`) where the Dataset
+    fixes every parameter of the system, else the sampled peak of the gain.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     da, chosen = slice_2d(ds, var, x, y, sel)
     z = np.asarray(da.values, dtype=float)
     xs, ys = ds[x].values, ds[y].values
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
-    mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis")
-    finite = np.isfinite(z)
-    if finite.sum() > 4 and len(xs) > 1 and len(ys) > 1 and np.ptp(z[finite]) > 0:
-        cs = ax.contour(xs, ys, np.where(finite, z, np.nan), levels=8, colors="white",
-                        linewidths=0.7)
-        ax.clabel(cs, fontsize=7, fmt="%.3g")
-    units = da.attrs.get("units", "")
-    fig.colorbar(mesh, ax=ax, label=f"{var} ({units})" if units not in ("", "1") else var)
-    if peak_line is None:
-        peak_line = (ds.attrs.get("model") == "series" and ds.attrs.get("form") == "dimensional"
-                     and x == "frequency" and "gain" in ds)
-    if peak_line:
-        gain, _ = slice_2d(ds, "gain", x, y, sel)
-        g = np.asarray(gain.values, dtype=float)
-        ok = np.isfinite(g).any(axis=1)
-        peak = np.array([xs[np.nanargmax(row)] if good else np.nan for row, good in zip(g, ok)])
-        ax.plot(peak, ys, "r.-", lw=1.2, label="peak gain (sampled)")
-        ax.legend(loc="upper right", fontsize=8)
-
-    def label(dim):
-        u = ds[dim].attrs.get("units", "")
-        return f"{dim} ({u})" if u not in ("", "1") else dim
-
-    ax.set_xlabel(label(x))
-    ax.set_ylabel(label(y))
-    title = f"{ds.attrs.get('form', '')} {ds.attrs.get('model', '')}: {var}".strip()
-    if chosen:
-        title += "  [" + ", ".join(f"{k}={v:g}" for k, v in chosen.items()) + "]"
-    ax.set_title(title, fontsize=10)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-
-
-def _label(ds, name):
-    u = ds[name].attrs.get("units", "")
-    return f"{name} ({u})" if u not in ("", "1") else name
+    with style.styled() as plt:
+        fig, axes = style.figure(width=style.COLUMN_WIDTH * 1.45)
+        ax = axes[0, 0]
+        mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap=style.SEQUENTIAL)
+        finite = np.isfinite(z)
+        if finite.sum() > 4 and len(xs) > 1 and len(ys) > 1 and np.ptp(z[finite]) > 0:
+            cs = ax.contour(xs, ys, np.where(finite, z, np.nan), levels=8, colors="white",
+                            linewidths=0.5)
+            ax.clabel(cs, fontsize=5.5, fmt="%.3g")
+        style.colorbar(fig, mesh, ax, var, describe(ds, var)[1])
+        if peak_line is None:
+            peak_line = (ds.attrs.get("model") == "series"
+                         and ds.attrs.get("form") == "dimensional"
+                         and x == "frequency" and "gain" in ds)
+        if peak_line:
+            exact = exact_resonance(ds, x, y, chosen)
+            if exact is not None:
+                ax.plot(exact, ys, color=style.OKABE_ITO[1], ls="--",
+                        label="resonance (exact)")
+            else:
+                gain, _ = slice_2d(ds, "gain", x, y, sel)
+                g = np.asarray(gain.values, dtype=float)
+                ok = np.isfinite(g).any(axis=1)
+                peak = np.array([xs[np.nanargmax(row)] if good else np.nan
+                                 for row, good in zip(g, ok)])
+                ax.plot(peak, ys, ".-", color=style.OKABE_ITO[1], label="peak gain (sampled)")
+            if len(xs) > 1:
+                ax.set_xlim(xs.min(), xs.max())
+            ax.legend(loc="upper right", frameon=True, framealpha=0.8)
+        ax.set_xlabel(axis_label(ds, x))
+        ax.set_ylabel(axis_label(ds, y))
+        ax.set_title(_title(ds, var, chosen))
+        fig.savefig(out)
+        plt.close(fig)
 
 
 def slice_lines(ds, var, x, sel=None):
@@ -147,32 +232,28 @@ def slice_lines(ds, var, x, sel=None):
 def line_plot(ds, var, x, out, *, sel=None):
     """Draw `var` against `x` (a dimension or a data variable), one line per value of the
     remaining dimension (at most one; others fixed with `sel`); write PNG or PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     y, xs, _, legend, chosen = slice_lines(ds, var, x, sel)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
-    if legend is None:
-        ax.plot(np.asarray(xs.values, float), np.asarray(y.values, float), ".-", lw=1.2)
-    else:
-        units = ds[legend].attrs.get("units", "")
-        units = "" if units in ("", "1") else f" {units}"
-        for i, value in enumerate(y[legend].values):
-            ax.plot(np.asarray(xs.values[i], float), np.asarray(y.values[i], float), ".-",
-                    lw=1.2, label=f"{legend} = {float(value):g}{units}")
-        ax.legend(fontsize=8)
-    ax.set_xlabel(_label(ds, x))
-    ax.set_ylabel(_label(ds, var))
-    if x in ds.dims and ds[x].size > 2 and np.all(ds[x].values > 0):
-        v = np.asarray(ds[x].values, float)
-        if np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]), rtol=1e-6) and v[-1] / v[0] > 5:
-            ax.set_xscale("log")  # a geomspace axis
-    title = f"{ds.attrs.get('form', '')} {ds.attrs.get('model', '')}: {var}".strip()
-    if chosen:
-        title += "  [" + ", ".join(f"{k}={v:g}" for k, v in chosen.items()) + "]"
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
+    with style.styled() as plt:
+        fig, axes = style.figure(width=style.COLUMN_WIDTH * 1.45)
+        ax = axes[0, 0]
+        if legend is None:
+            ax.plot(np.asarray(xs.values, float), np.asarray(y.values, float), ".-")
+        else:
+            units = ds[legend].attrs.get("units", "")
+            units = "" if units in ("", "1") else f" {units}"
+            for i, value in enumerate(y[legend].values):
+                dashes = style.LINESTYLES[(i // len(style.OKABE_ITO)) % len(style.LINESTYLES)]
+                ax.plot(np.asarray(xs.values[i], float), np.asarray(y.values[i], float),
+                        marker=".", ls=dashes, label=f"{legend} = {float(value):g}{units}")
+            ax.legend()
+        ax.set_xlabel(axis_label(ds, x))
+        ax.set_ylabel(axis_label(ds, var))
+        if x in ds.dims and ds[x].size > 2 and np.all(ds[x].values > 0):
+            v = np.asarray(ds[x].values, float)
+            if (np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]), rtol=1e-6)
+                    and v[-1] / v[0] > 5):
+                ax.set_xscale("log")  # a geomspace axis
+        ax.set_title(_title(ds, var, chosen))
+        ax.grid(alpha=0.3)
+        fig.savefig(out)
+        plt.close(fig)

@@ -252,3 +252,82 @@ def test_bad_line_plot_request(tmp_path, capsys, results, case):
     code, out, err = cli(["plot", results, *options, "--out", tmp_path / "fig.png"], capsys)
     assert_one_line_error(code, out, err, *fragments)
     assert list(tmp_path.iterdir()) == []
+
+
+# The figures' style: labels from the declarations, the exact resonance line.
+
+@pytest.fixture
+def labelled(monkeypatch):
+    """What each saved figure's main axes showed: labels, title, colour bar label, lines."""
+    import matplotlib.figure
+
+    figures = []
+    save = matplotlib.figure.Figure.savefig
+
+    def record(fig, *args, **kwargs):
+        ax = fig.axes[0]
+        figures.append(dict(
+            xlabel=ax.get_xlabel(), ylabel=ax.get_ylabel(), title=ax.get_title(),
+            colorbar=fig.axes[1].get_ylabel() if len(fig.axes) > 1 else None,
+            lines=[(line.get_xdata(), line.get_ydata(), line.get_label()) for line in ax.lines]))
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", record)
+    return figures
+
+
+def _flat(text):
+    return " ".join(text.split())
+
+
+def test_heatmap_is_labelled_from_the_declarations(tmp_path, capsys, results, labelled):
+    """Axis labels are the parameters' declared descriptions with their units, the title the
+    observable's description and what is fixed: not the bare names."""
+    from springwing_jax import PointResult, SeriesSpringWing, observables
+    from springwing_jax.models import parameters
+
+    code, _, err = cli(["plot", results, *AXES, *SEL, "--out", tmp_path / "map.png"], capsys)
+    assert code == 0, err
+    (shown,) = labelled
+    declared = parameters(SeriesSpringWing)
+    assert _flat(shown["xlabel"]) == f"{declared['frequency']['description']} (Hz)"
+    assert _flat(shown["ylabel"]) == f"{declared['motor_amplitude']['description']} (deg)"
+    efficiency = observables(PointResult)["efficiency"].description
+    assert _flat(shown["title"]).startswith(efficiency[0].upper() + efficiency[1:])
+    assert "dimensional series model" in _flat(shown["title"])
+    assert "drag = 0.00107 N m s^2" in _flat(shown["title"])
+    assert shown["colorbar"] == "efficiency (-)"
+
+
+def test_heatmap_draws_the_exact_resonance(tmp_path, capsys, results, labelled):
+    """Over frequency, each motor amplitude's row carries its exact resonant frequency: the
+    `resonance` of the row's wing, not the sampled peak of 5 frequencies."""
+    import jax.numpy as jnp
+
+    import springwing_jax as sw
+
+    code, _, err = cli(["plot", results, *AXES, *SEL, "--out", tmp_path / "map.png"], capsys)
+    assert code == 0, err
+    ((xs, ys, label),) = labelled[0]["lines"]
+    assert label == "resonance (exact)"
+    ds = open_results(results)
+    np.testing.assert_array_equal(ys, ds.motor_amplitude.values)
+    for f_r, amp in zip(xs, ds.motor_amplitude.values):
+        wing = sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, jnp.deg2rad(float(amp)), 1.0)
+        assert f_r == pytest.approx(float(sw.resonance_jit(wing).resonant_frequency), rel=1e-12)
+    # Between the grid's frequencies: the sampled peak (one of them) would not be.
+    assert not np.isin(xs, ds.frequency.values).any()
+
+
+def test_heatmap_without_a_resonance_shows_the_sampled_peak(tmp_path, capsys, results,
+                                                            labelled):
+    """No drag: no resonance to search for; the sampled gain peak of each row instead."""
+    code, _, err = cli(["plot", results, *AXES, "--sel", "drag=0", "--sel", "loss=0.1",
+                        "--out", tmp_path / "map.png"], capsys)
+    assert code == 0, err
+    ((xs, _, label),) = labelled[0]["lines"]
+    assert label == "peak gain (sampled)"
+    gain = open_results(results).gain.sel(drag=0.0, loss=0.1)
+    expected = gain.frequency.values[np.nanargmax(gain.transpose("motor_amplitude", "frequency")
+                                                  .values, axis=1)]
+    np.testing.assert_array_equal(xs, expected)

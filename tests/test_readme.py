@@ -2,9 +2,11 @@
 
 The README's Python example is run as written and its printed values compared with those in its
 `# ...` comment; the `springwing resonance` command of its command-line section is run as written
-and compared with the values the text after it reports. Both are parsed from README.md, so an
-edit of the README or a change of the engine that breaks them fails here. A value written with
-d decimals must agree to half a unit in its last place.
+and compared with the values the text after it reports, in the README and in the documentation
+site's Getting started page (`docs/getting-started.md`), which show the same command. All are
+parsed from the files, so an edit or a change of the engine that breaks them fails here. A value
+written with d decimals must agree to half a unit in its last place. (The tutorials' numbers are
+checked when they are executed: `tests/test_docs.py`.)
 """
 
 import contextlib
@@ -20,7 +22,9 @@ from helpers import cli
 # Runs the README's example (a point solve and a resonance search, compiled) and its command.
 pytestmark = pytest.mark.slow
 
-README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+GETTING_STARTED = (ROOT / "docs" / "getting-started.md").read_text()
 
 
 def _agrees(value, written):
@@ -44,26 +48,28 @@ def test_python_example_prints_the_readme_numbers():
         assert _agrees(value, expected), (value, expected)
 
 
-def _command(name):
-    """The first `springwing NAME ...` command of the README's shell blocks, continuation lines
-    joined, as an argument list."""
-    for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+def _command(name, text=README):
+    """The first `springwing NAME ...` command of the shell blocks of `text` (the README),
+    continuation lines joined, as an argument list."""
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
         joined = block.replace("\\\n", " ")
         for line in joined.splitlines():
             line = line.split(" #")[0].strip()
             if line.startswith(f"springwing {name} "):
                 return shlex.split(line)[1:]
-    raise AssertionError(f"README.md shows no `springwing {name}` command")
+    raise AssertionError(f"shows no `springwing {name}` command")
 
 
-def test_resonance_command_reports_the_readme_numbers(capsys):
-    argv = _command("resonance")
+@pytest.mark.parametrize("where", ["README.md", "docs/getting-started.md"])
+def test_resonance_command_reports_the_readme_numbers(capsys, where):
+    text = README if where == "README.md" else GETTING_STARTED
+    argv = _command("resonance", text)
     assert "--json" in argv
     code, out, err = cli(argv, capsys)
     assert code == 0, err
     got = json.loads(out)
-    para = re.search(r"The `resonance` command above reports(.*?)\n\n", README, re.S)
-    assert para, "README.md: the paragraph on the resonance command's output is missing"
+    para = re.search(r"The `resonance` command above reports(.*?)\n\n", text, re.S)
+    assert para, f"{where}: the paragraph on the resonance command's output is missing"
     text = para.group(1)
     # `output_name = value` pairs (snake_case: `Q = 0.18 N + 1.11` is the paper's fit and
     # `N = 5.26` is checked below against `weis_fogh`).
