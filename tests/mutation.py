@@ -23,6 +23,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "springwing_jax"
 
@@ -156,6 +158,22 @@ def check_patches(mutants, package=PACKAGE):
             raise PatchError(problem)
 
 
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(config, items):
+    """The mutant runs load this module as a pytest plugin (`-p tests.mutation`): the tests run
+    in FAST's order, cheapest first, after (so instead of) `tests/conftest.py`'s longest-file-
+    first order, which balances xdist workers but makes a run that stops at its first failure
+    start with the slowest files."""
+
+    def rank(item):
+        for i, test in enumerate(FAST):
+            if item.nodeid == test or item.nodeid.startswith(test + "["):
+                return i
+        return len(FAST)
+
+    items.sort(key=rank)
+
+
 def run_mutant(mutant, cache_dir, keep=False):
     tmp = Path(tempfile.mkdtemp(prefix="springwing-mutant-"))
     try:
@@ -173,9 +191,12 @@ def run_mutant(mutant, cache_dir, keep=False):
         env["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
         # A throwaway cache for the CLI's exported functions and Typer's state.
         env["XDG_CACHE_HOME"] = str(tmp / "xdg-cache")
+        # This module as a plugin too (`pytest_collection_modifyitems` below: FAST's order),
+        # importable from the checkout after the copy.
+        env["PYTHONPATH"] += os.pathsep + str(ROOT)
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:xdist", "-p",
-               "no:cacheprovider", "-o", "addopts=", "--rootdir", str(ROOT), "-c",
-               str(ROOT / "pyproject.toml"), *(str(ROOT / t) for t in FAST)]
+               "no:cacheprovider", "-p", "tests.mutation", "-o", "addopts=", "--rootdir",
+               str(ROOT), "-c", str(ROOT / "pyproject.toml"), *(str(ROOT / t) for t in FAST)]
         t0 = time.time()
         proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
         seconds = time.time() - t0

@@ -33,9 +33,11 @@ def test_a_broken_patch_is_reported(tmp_path):
         assert problem is not None and fragment in problem, (mutant, problem)
 
 
-def test_fast_subset_names_existing_test_files():
-    """The subset the mutants run against names test files that exist (a renamed file would
-    make every run a pytest usage error)."""
+def test_fast_subset_names_existing_tests():
+    """The subset the mutants run against names test files that exist and test functions
+    defined in them (a renamed file or test would make every run a pytest usage error)."""
     assert PACKAGE.is_dir()
     for test in FAST:
-        assert (ROOT / test.split("::")[0]).is_file(), test
+        file, function = test.split("::")
+        assert (ROOT / file).is_file(), test
+        assert f"def {function.split('[')[0]}(" in (ROOT / file).read_text(), test
