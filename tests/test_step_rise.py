@@ -4,8 +4,8 @@ crosses 50% and 63% in different periods, so that the 63% threshold (not some ot
 between the per-period fractions) decides `rise_periods_63`.
 
 The brute-force case of `tests/test_dynamics.py` (the paper's wing, 30 -> 40 deg at 1 Hz) has
-its fraction at 0.41 after period 1 and 0.87 after period 2: every level from 0.41 to 0.87
-gives the same count there, so it cannot tell 63% from 50%."""
+its fraction at 0.41 after period 1 and 0.87 after period 2: every level above 0.41 and up to
+0.87 gives the same count there, so it cannot tell 63% from 50%."""
 
 import functools
 
