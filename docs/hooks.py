@@ -13,8 +13,11 @@
   Typer app (`springwing_jax.cli._app.app`): its help text, usage and a table of its arguments
   and options with their types, defaults and help, read from the click command Typer builds.
 
-`tests/test_docs.py` runs the same executor on each tutorial and builds the site with
-`mkdocs build --strict`.
+`SPRINGWING_DOCS_EXECUTE` chooses which pages run: unset or `all` (the default), `none`, or a
+comma-separated list of pages (`tutorials/efficiency-map.md`). A page that is not run is built
+with a note saying so and a placeholder for each figure, so that its links still resolve.
+`tests/test_docs.py` runs the same executor on each tutorial, and builds the site with
+`mkdocs build --strict` running one of them.
 """
 
 import contextlib
@@ -205,8 +208,34 @@ def cli_reference():
 
 # --- the hooks ---------------------------------------------------------------------------------
 
-_EXECUTED = {}  # page source path -> (outputs, figure paths)
+_EXECUTED = {}  # page source path -> the text each block printed
+_NOT_RUN = set()
 _SCRATCH = []
+_NOTE = ('!!! note "Built without running this page"\n    Its code was not run for this build '
+         '(`SPRINGWING_DOCS_EXECUTE`), so its outputs are missing and its figures are '
+         'placeholders.\n\n')
+
+
+def _placeholder_png(width=8, height=6, grey=220):
+    """A small grey PNG, written with zlib alone."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    rows = b"".join(b"\x00" + bytes([grey]) * width for _ in range(height))
+    header = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)  # 8-bit greyscale
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows))
+            + chunk(b"IEND", b""))
+
+
+def _chosen(uri):
+    choice = os.environ.get("SPRINGWING_DOCS_EXECUTE", "all").strip()
+    if choice in ("", "all"):
+        return True
+    return uri in {c.strip() for c in choice.split(",")}
 
 
 def _front_matter(text):
@@ -225,11 +254,18 @@ def on_files(files, config):
         text = Path(file.abs_src_path).read_text()
         if not re.search(r"^execute:\s*true\s*$", _front_matter(text), re.M):
             continue
+        folder = Path(file.src_uri).parent
+        if not _chosen(file.src_uri):
+            _NOT_RUN.add(file.src_uri)
+            for image in re.findall(r"!\[[^\]]*\]\(([^):]+\.png)\)", text):
+                uri = (folder / image).as_posix()
+                if files.get_file_from_path(uri) is None:
+                    files.append(File.generated(config, uri, content=_placeholder_png()))
+            continue
         workdir = Path(tempfile.mkdtemp(prefix="springwing-docs-"))
         _SCRATCH.append(workdir)
         outputs, figures = execute(text, file.src_uri, workdir)
         _EXECUTED[file.src_uri] = outputs
-        folder = Path(file.src_uri).parent
         for fig in figures:
             uri = (folder / fig).as_posix()
             files.append(File.generated(config, uri, abs_src_path=str(workdir / fig)))
@@ -239,6 +275,9 @@ def on_files(files, config):
 def on_page_markdown(markdown, page, config, files):
     if page.file.src_uri in _EXECUTED:
         markdown = with_outputs(markdown, _EXECUTED[page.file.src_uri])
+    elif page.file.src_uri in _NOT_RUN:
+        title, _, rest = markdown.partition("\n")
+        markdown = f"{title}\n\n{_NOTE}{rest}" if title.startswith("# ") else _NOTE + markdown
     if "<!-- cli-reference -->" in markdown:
         markdown = markdown.replace("<!-- cli-reference -->", cli_reference())
     return markdown
@@ -248,3 +287,5 @@ def on_post_build(config):
     for folder in _SCRATCH:
         shutil.rmtree(folder, ignore_errors=True)
     _SCRATCH.clear()
+    _EXECUTED.clear()
+    _NOT_RUN.clear()

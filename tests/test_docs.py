@@ -5,7 +5,8 @@ The tutorials (`docs/tutorials/*.md`, front matter `execute: true`) are executed
 own hook (`docs/hooks.py`), which the build uses too: each fenced ```python block in order in
 one namespace, each `springwing ...` line of a ```bash block in process; a `print(...)  # ...`
 line must print the numbers of its comment. Running them compiles the engine's programs, so
-those tests and the site build are in the slow tier; the checks of the executor itself, of the
+those tests and the site build are in the slow tier (the build runs one tutorial, the others
+already run one test each: `SPRINGWING_DOCS_EXECUTE`); the checks of the executor itself, of the
 API reference's coverage and of the README's links are in the default tier.
 """
 
@@ -88,8 +89,9 @@ def test_the_public_names_are_found():
     names = public_names()
     for expected in ("springwing_jax.solve_point", "springwing_jax.models.SeriesSpringWing",
                      "springwing_jax.dynamics.simulate", "springwing_jax.sweep.run_sweep",
-                     "springwing_jax.experiment.analyse_trial", "springwing_jax.physics.added_mass_inertia",
-                     "springwing_jax.figures.make_all", "springwing_jax.style.OKABE_ITO",
+                     "springwing_jax.experiment.analyse_trial",
+                     "springwing_jax.physics.added_mass_inertia", "springwing_jax.figures.make_all",
+                     "springwing_jax.style.OKABE_ITO",
                      "springwing_jax.plot.heatmap", "springwing_jax.models.ParameterError"):
         assert expected in names, expected
     assert len(names) > 100
@@ -213,21 +215,29 @@ def _inventory(site):
 @pytest.mark.slow
 def test_site_builds_strict(tmp_path):
     """`mkdocs build --strict` (no warning, no broken link or reference), with every public name
-    in the API reference's inventory and the tutorials' outputs and figures in their pages."""
+    in the API reference's inventory, the CLI reference rendered, and the one tutorial it runs
+    (the others run in `test_tutorial_runs`) with its outputs and generated figures."""
     if importlib.util.find_spec("mkdocs") is None:
         if os.environ.get("CI"):
             pytest.fail('the docs extra is not installed: pip install -e ".[docs]"')
         pytest.skip('the docs extra is not installed: pip install -e ".[docs]"')
     site = tmp_path / "site"
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1",
+               SPRINGWING_DOCS_EXECUTE="tutorials/efficiency-map.md")
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q",
                            "-d", str(site)], cwd=ROOT, env=env, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-4000:]
     inventory = _inventory(site)
     missing = [n for n, paths in public_names().items() if not paths & inventory]
     assert not missing, f"not in the built API reference: {missing}"
-    page = (site / "tutorials" / "efficiency-map" / "index.html").read_text()
+    cli_page = (site / "cli" / "index.html").read_text()
+    assert "## `springwing" not in cli_page and "springwing sweep" in cli_page
+    # A page is a folder (tutorials/NAME/index.html); its figures lie in tutorials/.
+    tutorials = site / "tutorials"
+    page = (tutorials / "efficiency-map" / "index.html").read_text()
     assert "576 of 576 points converged" in page
-    assert (site / "tutorials" / "efficiency-map" / "efficiency_map.png").stat().st_size > 1000
-    assert "## `springwing" not in (site / "cli" / "index.html").read_text()
-    assert "springwing sweep" in (site / "cli" / "index.html").read_text()
+    for figure in ("efficiency_map.png", "small_map_cli.png"):
+        assert (tutorials / figure).stat().st_size > 10_000, figure
+    not_run = (tutorials / "resonance" / "index.html").read_text()
+    assert "Built without running this page" in not_run
+    assert 0 < (tutorials / "gain_curve.png").stat().st_size < 1000  # the placeholder
