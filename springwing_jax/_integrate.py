@@ -23,9 +23,11 @@ the shooting states; the arithmetic stays real), and `compiler_options()` asks X
 only to a `jax.jit` that is given it.
 """
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_batching import custom_vmap
 
 from ._tracing import anchor, carried_like
 
@@ -105,7 +107,31 @@ def _unpack(z, n):
     return tuple(out[:n])
 
 
-def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
+class Refined(eqx.Module):
+    """A finer resolution of a point (docs/model.md §5.8): each of the `steps` Runge-Kutta steps
+    split into `substeps` equal substeps.
+
+    `steps` and `max_substeps` are static; `substeps` is a traced integer (one per point under
+    `vmap`, `1 <= substeps <= max_substeps`), so one compiled program integrates every
+    resolution up to `steps * max_substeps`. Given as the `steps` of `integrate`.
+    """
+
+    substeps: jnp.ndarray
+    steps: int = eqx.field(static=True)
+    max_substeps: int = eqx.field(static=True)
+
+
+# Substeps are run in blocks of this many; a block that no point of the batch needs is skipped
+# by one `lax.cond` (`_refined_scan`).
+_SUBSTEP_BLOCK = 16
+
+
+def steps_of(steps):
+    """The outer (node-to-node) step count of a resolution: `steps`, or `Refined.steps`."""
+    return steps.steps if isinstance(steps, Refined) else steps
+
+
+def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False, accumulate=None):
     """Integrate `y' = rates((sin t, cos t), y)` over `[t0, t0 + length]` in `steps` equal steps.
 
     `length` (`t1_minus_t0`) is a Python number on the engine's paths, so that every step's
@@ -118,9 +144,19 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
     `save_nodes`: `True` for every state at the nodes, or an integer `k` for the first `k`
     states only (stacking the nodes is memory traffic: the observables pass needs 2 of its 11).
 
+    `steps` may also be a `Refined` resolution (with a Python-number length): every step is then
+    `substeps` Runge-Kutta substeps (`_refined_scan`), and the nodes saved are the `steps + 1`
+    outer ones, so the outputs have the same shapes at every resolution. `accumulate`, only with
+    a `Refined` resolution, is a function `(phase, y_start, y_end, h) -> tuple of scalars` of each
+    substep whose sums over the span are returned after the final state.
+
     **Returns:** the final state, and if `save_nodes` the saved states at all `steps + 1`
-    nodes (a tuple of arrays of shape `(steps + 1,)`).
+    nodes (a tuple of arrays of shape `(steps + 1,)`), then the sums of `accumulate`.
     """
+    if isinstance(steps, Refined):
+        return _refined_scan(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes, accumulate)
+    if accumulate is not None:
+        raise ValueError("integrate: `accumulate` needs a Refined resolution")
     c = np.asarray(tableau[2])
     if isinstance(t1_minus_t0, (int, float)):
         h = t1_minus_t0 / steps
@@ -160,3 +196,95 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False):
         ys = _unpack(zs, saved)
         return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0[:saved], ys))
     return y1
+
+
+def _batch_max_impl(m):
+    return m
+
+
+_batch_max = custom_vmap(_batch_max_impl)
+
+
+@_batch_max.def_vmap
+def _batch_max_rule(axis_size, in_batched, m):
+    (batched,) = in_batched
+    return (jnp.max(m, axis=0) if batched else m), False
+
+
+def batch_max(m):
+    """The largest value of the integer `m` over every `vmap` batch it is in (unbatched: `m`).
+
+    A `lax.cond` on it stays a branch under `vmap` (a batched predicate would turn it into a
+    `select` that runs both branches for every point): what lets a batch skip a refinement no
+    point of it needs. `m` carries no derivative (an integer).
+    """
+    return _batch_max(jax.lax.stop_gradient(m))
+
+
+def _refined_scan(rates, t0, y0, length, res, tableau, save_nodes, accumulate):
+    """`integrate` at a `Refined` resolution: `res.steps` outer steps of `res.substeps`
+    substeps each.
+
+    Substeps run in blocks of `_SUBSTEP_BLOCK` inside each outer step, `max_substeps` in all;
+    a block whose index no point of the batch reaches is skipped by a `lax.cond` on the
+    batch's largest substep count (`batch_max`), and a point takes only its own substeps (a
+    `where` on its count), so each point's result does not depend on the batch it is in. The
+    drive phase is set exactly at every outer node and rotated by the substep inside it.
+    Reverse-mode differentiable (scans and conds, each substep rematerialised).
+    """
+    if not isinstance(length, (int, float)):
+        raise ValueError("integrate: a Refined resolution needs a Python-number span")
+    steps, m_max = res.steps, res.max_substeps
+    blocks = -(-m_max // _SUBSTEP_BLOCK)
+    a, b, c = tableau
+    ref = anchor(y0, t0)
+    y0 = tuple(carried_like(u, ref) for u in y0)
+    n = len(y0)
+    sub = jnp.clip(jnp.asarray(res.substeps).astype(jnp.int32), 1, m_max)
+    sub_all = batch_max(sub)
+    h = (length / steps) / sub.astype(jnp.result_type(float))
+    stage_rot = tuple((jnp.sin(ci * h), jnp.cos(ci * h)) for ci in c)
+    rot = (jnp.sin(h), jnp.cos(h))
+    offsets = (length / steps) * np.arange(steps)
+    xs = (jnp.asarray(np.sin(offsets)), jnp.asarray(np.cos(offsets)))
+    s0, c0 = jnp.sin(t0), jnp.cos(t0)
+    n_acc = 0 if accumulate is None else len(accumulate(
+        (s0, c0), y0, y0, h))
+    acc0 = tuple(carried_like(jnp.zeros_like(h), ref) for _ in range(n_acc))
+
+    def substep(k, carry):
+        y, phase, acc = carry
+        y1 = rk_step(rates, phase, stage_rot, y, h, tableau)
+        active = k < sub
+        if accumulate is not None:
+            acc = tuple(s + jnp.where(active, d, 0.0)
+                        for s, d in zip(acc, accumulate(phase, y, y1, h)))
+        phase1 = (phase[0] * rot[1] + phase[1] * rot[0], phase[1] * rot[1] - phase[0] * rot[0])
+        keep = lambda new, old: jnp.where(active, new, old)  # noqa: E731
+        return (tuple(map(keep, y1, y)), tuple(map(keep, phase1, phase)), acc)
+
+    def block(carry, j):
+        def run(carry):
+            def body(carry, i):
+                return substep(j * _SUBSTEP_BLOCK + i, carry), None
+            return jax.lax.scan(jax.checkpoint(body), carry, jnp.arange(_SUBSTEP_BLOCK, dtype=jnp.int32))[0]
+        return jax.lax.cond(j * _SUBSTEP_BLOCK < sub_all, run, lambda carry: carry, carry), None
+
+    def outer(carry, x):
+        z, acc = carry
+        sd, cd = x
+        phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+        y, _, acc = jax.lax.scan(block, (_unpack(z, n), phase, acc), jnp.arange(blocks, dtype=jnp.int32))[0]
+        z_next = _pack(y)
+        return (z_next, acc), (z_next if save_nodes else None)
+
+    (z1, acc), zs = jax.lax.scan(outer, (_pack(tuple(y0)), acc0), xs)
+    y1 = _unpack(z1, n)
+    out = (y1,)
+    if save_nodes:
+        saved = n if save_nodes is True else int(save_nodes)
+        ys = _unpack(zs, saved)
+        out += (tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0[:saved], ys)),)
+    if accumulate is not None:
+        out += (acc,)
+    return out[0] if len(out) == 1 else out

@@ -14,8 +14,8 @@ import numpy as np
 from ._canonical import ANGLE, STATE_SIZE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
 from ._floquet import jacobian_of, variations_start, with_variations
 from ._flow import first_harmonic, half_period, tableau
-from ._integrate import integrate
-from ._rectified import rectified_motor_work
+from ._integrate import Refined, integrate, steps_of
+from ._rectified import hermite_net_work, rectified_motor_work, substep_works
 
 # The states whose nodes the observables pass keeps: the angle and velocity, all that the
 # rectified work needs. Stacking the other nodes is memory traffic for nothing (W2R in
@@ -38,6 +38,7 @@ class PeriodObservables(eqx.Module):
     work_motor_net: jnp.ndarray
     work_motor_positive: jnp.ndarray
     half_jacobian: jnp.ndarray
+    work_motor_net_hermite: jnp.ndarray
 
     @property
     def efficiency(self):
@@ -49,6 +50,18 @@ class PeriodObservables(eqx.Module):
         """`(W_motor_net - W_aero - W_struct) / W_motor_net`: zero on an exact steady period."""
         return (self.work_motor_net - self.work_aero - self.work_structural) / self.work_motor_net
 
+    @property
+    def quadrature_residual(self):
+        """`(W_net(Hermite) - W_net) / W_motor+`: the net motor work by the rectified work's
+        quadrature against the integrator's; zero up to the interpolant's error."""
+        return (self.work_motor_net_hermite - self.work_motor_net) / self.work_motor_positive
+
+    @property
+    def error_estimate(self):
+        """Estimated relative error of the observables: the larger of `|energy_residual|` and
+        `|quadrature_residual|` (docs/model.md §5.8); NaN or inf where they are not finite."""
+        return jnp.maximum(jnp.abs(self.energy_residual), jnp.abs(self.quadrature_residual))
+
 
 def period_observables(ss, steps):
     """Amplitude, phase and works of the steady period `ss` (a `SteadyState`).
@@ -56,7 +69,8 @@ def period_observables(ss, steps):
     **Arguments:**
 
     - `ss`: the `SteadyState`.
-    - `steps`: Runge-Kutta steps per half period (as used for the solve).
+    - `steps`: Runge-Kutta steps per half period (as used for the solve), or a `Refined`
+      resolution.
 
     **Returns:** a `PeriodObservables`. Works are doubled from the half period, which is exact
     for the half-wave-symmetric orbit (every integrand is even under `y -> -y, tau -> tau + pi`).
@@ -66,8 +80,17 @@ def period_observables(ss, steps):
     osc = ss.oscillator
     p0 = ss.angle_start
     y0 = (p0,) + (jnp.zeros_like(p0),) * (STATE_SIZE - 1) + variations_start(p0)
-    y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi),
-                          steps, tableau(), save_nodes=_SAVED_NODES)
+    if isinstance(steps, Refined):
+        # No nodes at a refined resolution: the rectified work and its check are summed
+        # substep by substep.
+        y1, (positive, net_hermite) = integrate(
+            with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi), steps,
+            tableau(), accumulate=lambda phase, a, b, h: substep_works(osc, phase, a, b, h))
+    else:
+        y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0,
+                              float(np.pi), steps, tableau(), save_nodes=_SAVED_NODES)
+        positive = rectified_motor_work(osc, ss.phase_start, nodes)
+        net_hermite = hermite_net_work(osc, ss.phase_start, nodes)
     alpha, beta = first_harmonic(y1)
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),
@@ -75,8 +98,9 @@ def period_observables(ss, steps):
         work_aero=2 * y1[WORK_AERO],
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * rectified_motor_work(osc, ss.phase_start, nodes),
+        work_motor_positive=2 * positive,
         half_jacobian=jacobian_of(y1),
+        work_motor_net_hermite=2 * net_hermite,
     )
 
 
@@ -89,7 +113,7 @@ def period_timeseries(ss, steps):
     """
     osc = ss.oscillator
     _, nodes = half_period(osc, ss.phase_start, ss.angle_start, steps, save_nodes=True)
-    half = jnp.linspace(0.0, jnp.pi, steps + 1)
+    half = jnp.linspace(0.0, jnp.pi, steps_of(steps) + 1)
     tau = ss.phase_start + jnp.concatenate([half, half[1:] + jnp.pi])
     p = jnp.concatenate([nodes[ANGLE], -nodes[ANGLE][1:]])
     v = jnp.concatenate([nodes[VELOCITY], -nodes[VELOCITY][1:]])

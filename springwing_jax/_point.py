@@ -10,9 +10,18 @@ from jaxtyping import Array, Bool, Float, Int
 from ._floquet import floquet_modulus, settling_periods
 from ._observable import observable
 from ._observables import period_observables, period_timeseries
-from ._steady import SolverConfig, Status, steady_state
+from ._integrate import Refined, batch_max
+from ._steady import (
+    SolverConfig,
+    Status,
+    harmonic_balance_start,
+    solve_canonical,
+    solve_canonical_refined,
+    steady_state,
+)
 from ._twins import jit_twin
 from .models import AbstractSpringWing
+from .models._base import require_point
 
 WORK_UNIT = "(I w^2 th0^2)"
 """The unit of non-dimensional works."""
@@ -59,6 +68,11 @@ class PointResult(eqx.Module):
         "ln 100 / -ln |rho|")
     converged: Bool[Array, "*batch"] = observable(
         "1", "steady-state solve converged", dtype=np.bool_)
+    error_estimate: Float[Array, "*batch"] = observable(
+        "1", "estimated relative error of the observables: max(|energy residual|, "
+        "|quadrature residual|) at the resolution used (NaN where not computed)")
+    steps: Int[Array, "*batch"] = observable(
+        "1", "Runge-Kutta steps per half period the point was solved with", dtype=np.int32)
     residual: Float[Array, "*batch"] = observable(
         "1", "periodicity residual of the shooting solve (canonical units)")
     iterations: Int[Array, "*batch"] = observable(
@@ -84,8 +98,105 @@ def solve_point(model: AbstractSpringWing, config: SolverConfig = SolverConfig()
     the periodic orbit); with `throw=False`, never raises for a point that fails (under `vmap`
     or not).
     """
-    ss = steady_state(model, config)
-    obs = period_observables(ss, config.steps)
+    require_point(model)
+    osc = model.canonical()
+    solve_drive = model.solve_drive
+    ss = solve_canonical(osc, config, solve_drive=solve_drive)
+    result = _result(model, config, ss, period_observables(ss, config.steps),
+                     jnp.ones((), jnp.int32))
+    if config.max_substeps > 1 and config.refinements > 0:
+        result = _refine(model, config, osc, solve_drive, ss, result)
+    if throw:
+        result = result.status.error_if(result, ~result.converged)
+    return result
+
+
+# The a priori resolution rule (docs/model.md §5.8): a step `h` (drive-phase units) may be at
+# most `_STEP_RATE / rate` for the point's fastest rate `max(gamma K, 2 c A, sqrt(K) / 2)`.
+_STEP_RATE = 1.5
+
+
+def _fastest_rate(osc, amplitude):
+    """The point's fastest rate per unit drive phase: structural damping `gamma K`, the drag's
+    linearisation `2 c A` at the orbit's amplitude `A`, and the spring's `sqrt(K) / 2`."""
+    return jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
+                       jnp.sqrt(osc.stiffness) / 2)
+
+
+def _substeps_needed(osc, config, result, amplitude, substeps):
+    """The substeps a point needs after a solve at `substeps`: from its time scales and, where
+    its estimate is finite, from the estimate (an error of order `h^6` or better, the
+    rectified work's interpolant; twice that for safety); at least twice as many as now."""
+    step = np.pi / config.steps
+    by_rate = jnp.ceil(step * _fastest_rate(osc, amplitude) / _STEP_RATE)
+    est = result.error_estimate
+    now = substeps.astype(est.dtype)
+    ratio = jnp.where(jnp.isfinite(est), est / config.accuracy, 1.0)
+    by_estimate = jnp.ceil(now * 2 * jnp.maximum(ratio, 1.0) ** (1 / 6))
+    wanted = jnp.maximum(jnp.maximum(by_rate, by_estimate), 2 * now)
+    return jnp.minimum(wanted, float(config.max_substeps)).astype(jnp.int32)
+
+
+def _accurate(osc, config, result, amplitude, substeps):
+    """Whether a solve at `substeps` meets the resolution rule and the accuracy."""
+    step = np.pi / (config.steps * substeps.astype(amplitude.dtype))
+    fast_ok = step * _fastest_rate(osc, amplitude) <= _STEP_RATE
+    return fast_ok & (result.error_estimate <= config.accuracy)
+
+
+def _refine(model, config, osc, solve_drive, ss, result):
+    """Re-solve, at a finer resolution, the points whose time scales or error estimate ask for
+    it, up to `config.refinements` times; a point still short of the accuracy at the finest
+    resolution is flagged `inaccurate` (NaN observables). A batch in which no point needs a
+    refinement skips it (`batch_max`): the points that are comfortable pay nothing."""
+    hb = harmonic_balance_start(osc, solve_drive)
+    hb_amp = jnp.abs(hb[1]) if not solve_drive else jnp.ones_like(hb[1])
+    x = jnp.stack([ss.phase_start, ss.angle_start]
+                  + ([ss.oscillator.drive] if solve_drive else []))
+    raw = result
+
+    def amplitude_of(r):
+        a = r.wing_amplitude / model.angle_scale()
+        return jax.lax.stop_gradient(jnp.where(jnp.isfinite(a), a, hb_amp))
+
+    def ok_of(r, sub):
+        return (r.status == Status.converged) & _accurate(osc, config, r, amplitude_of(r), sub)
+
+    sub = jnp.ones((), jnp.int32)
+    ok = ok_of(raw, sub)
+    # where the solve failed outright the estimate says nothing: the rate alone decides
+    x = jnp.where(jnp.all(jnp.isfinite(x)) & (raw.status == Status.converged), x, hb)
+
+    def round_(_, carry):
+        raw, x, sub, ok = carry
+        want = jnp.where(ok, sub, _substeps_needed(osc, config, raw, amplitude_of(raw), sub))
+        need = ~ok & (want > sub)
+
+        def resolve():
+            fine = solve_canonical_refined(osc, config, want, x, solve_drive=solve_drive)
+            res = Refined(substeps=want, steps=config.steps, max_substeps=config.max_substeps)
+            new = _result(model, config, fine, period_observables(fine, res), want)
+            return new, jnp.stack([fine.phase_start, fine.angle_start]
+                                  + ([fine.oscillator.drive] if solve_drive else []))
+
+        new, xf = jax.lax.cond(batch_max(need.astype(jnp.int32)) > 0, resolve, lambda: (raw, x))
+        raw = jax.tree.map(lambda a, b: jnp.where(need, a, b), new, raw)
+        x = jnp.where(need & jnp.all(jnp.isfinite(xf)), xf, x)
+        sub = jnp.where(need, want, sub)
+        return raw, x, sub, ok | (need & ok_of(raw, sub))
+
+    raw, x, sub, ok = jax.lax.fori_loop(0, config.refinements, round_, (raw, x, sub, ok))
+    flag = (raw.status == Status.converged) & ~ok
+    status = Status.where(flag, Status.inaccurate, raw.status)
+    converged = status == Status.converged
+    return eqx.tree_at(
+        lambda r: (r.status, r.converged) + tuple(getattr(r, k) for k in _OBSERVED), raw,
+        (status, converged) + tuple(jnp.where(converged, getattr(raw, k), jnp.nan)
+                                    for k in _OBSERVED))
+
+
+def _result(model, config, ss, obs, substeps):
+    """The `PointResult` of a solve `ss` and its observables `obs` at `substeps` substeps."""
     osc = ss.oscillator
     scale = model.angle_scale()
     work = model.work_scale()
@@ -111,16 +222,21 @@ def solve_point(model: AbstractSpringWing, config: SolverConfig = SolverConfig()
         settling_periods=settling_periods(modulus),
     )
     values = {k: jnp.where(converged, v, jnp.nan) for k, v in values.items()}
-    result = PointResult(
+    return PointResult(
         **values,
+        error_estimate=jnp.where(ss.status == Status.converged, obs.error_estimate, jnp.nan),
+        steps=config.steps * substeps,
         converged=converged,
         residual=ss.residual,
         iterations=ss.iterations,
         status=status,
     )
-    if throw:
-        result = status.error_if(result, ~converged)
-    return result
+
+
+# The observables a point that is not converged reports as NaN.
+_OBSERVED = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
+             "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
+             "work_motor_positive", "energy_residual", "floquet_modulus", "settling_periods")
 
 
 def point_timeseries(model: AbstractSpringWing,

@@ -81,8 +81,14 @@ def _interval_parameters(osc, tau0, nodes):
     """
     p, v = nodes[ANGLE], nodes[VELOCITY]
     steps = p.shape[0] - 1
-    h = np.pi / steps
     sin_n, cos_n = _node_phases(tau0, steps)
+    return _parameters_at(osc, sin_n, cos_n, p, v, np.pi / steps)
+
+
+def _parameters_at(osc, sin_n, cos_n, p, v, h):
+    """`_interval_parameters` from the nodes' drive phases `(sin_n, cos_n)`, angles `p` and
+    velocities `v` (arrays of `steps + 1`), `h` the interval (a number or a traced scalar)."""
+    steps = p.shape[0] - 1
     a = osc.acceleration((sin_n, cos_n), p, v)
     coeffs = tuple(c[:, None] for c in _hermite5(h, p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:]))
     local = jax.tree.map(lambda x: jnp.broadcast_to(x, (steps, 1)), osc)
@@ -156,12 +162,50 @@ def rectified_motor_work(osc, tau0, nodes):
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(osc, tau0, nodes)
+    return _piecewise_work(params, at_nodes, h, rectify=True)
+
+
+def _piecewise_work(params, at_nodes, h, rectify):
+    """`integral max(P, 0)` (`rectify`) or `integral P` over the intervals of `params`, on the
+    same pieces and Gauss nodes."""
     lo, hi = _split_points(params, at_nodes, h)
     total = jnp.zeros_like(lo)
     for s, w in _gauss_nodes(lo, hi, h):
         f1, f2 = _factors(params, s)
-        total = total + w * jnp.maximum(f1 * f2, 0.0)
+        total = total + w * (jnp.maximum(f1 * f2, 0.0) if rectify else f1 * f2)
     return _sum_rows(total)
+
+
+def hermite_net_work(osc, tau0, nodes):
+    """The NET motor work `integral P dtau` over the half period by the rectified work's own
+    quadrature (the quintic Hermite interpolant of the nodes, the same pieces and Gauss nodes).
+
+    The integrator carries the same integral as a state, to the order of the Runge-Kutta method,
+    so the difference of the two measures the interpolant's error, the rectified work's own
+    (`docs/model.md` §5.8): a part of `error_estimate`. Not differentiated (an estimate).
+    """
+    h = np.pi / (nodes[ANGLE].shape[0] - 1)
+    params, at_nodes = _interval_parameters(*jax.lax.stop_gradient((osc, tau0, nodes)))
+    return _piecewise_work(params, at_nodes, h, rectify=False)
+
+
+def substep_works(osc, phase, y_start, y_end, h):
+    """`(integral max(P, 0), integral P)` over one Runge-Kutta (sub)step from `y_start` at drive
+    phase `phase = (sin, cos)` to `y_end`, `h` long, on the step's quintic Hermite interpolant:
+    the rectified work and its check accumulated step by step at a refined resolution
+    (`_integrate.Refined`), where the nodes are not stored. Differentiated by plain autodiff
+    (the integrand vanishes at the moving split points, so they add no boundary term)."""
+    sin0, cos0 = phase
+    sh, ch = jnp.sin(h), jnp.cos(h)
+    sin_n = jnp.stack([sin0, sin0 * ch + cos0 * sh])
+    cos_n = jnp.stack([cos0, cos0 * ch - sin0 * sh])
+    p = jnp.stack([y_start[ANGLE], y_end[ANGLE]])
+    v = jnp.stack([y_start[VELOCITY], y_end[VELOCITY]])
+    params, at_nodes = _parameters_at(osc, sin_n, cos_n, p, v, h)
+    rectified = _piecewise_work(params, at_nodes, h, rectify=True)
+    net = _piecewise_work(jax.lax.stop_gradient(params), jax.lax.stop_gradient(at_nodes),
+                          jax.lax.stop_gradient(h), rectify=False)
+    return rectified, net
 
 
 @rectified_motor_work.defjvp

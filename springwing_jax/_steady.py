@@ -34,6 +34,7 @@ import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
 from ._canonical import CanonicalOscillator
+from ._integrate import Refined
 from ._residual import FIELDS, residual, residual_jacobians
 from ._tracing import anchor, carried_like
 from .models._base import require_point
@@ -54,6 +55,10 @@ class Status(eqx.Enumeration):
         "the periodic orbit is not stable: a Floquet multiplier has modulus >= 1 (not an "
         "attracting steady state)"
     )
+    inaccurate = (
+        "the steady state could not be computed to the claimed accuracy: its error estimate "
+        "stayed above `accuracy` at the finest resolution (`max_substeps`)"
+    )
 
 
 def status_message(code):
@@ -73,6 +78,15 @@ class SolverConfig(eqx.Module):
     - `max_iterations`: iteration cap of that (Broyden) solve (static).
     - `residual_tol`: a point is flagged as not converged when the periodicity residual
       (max-norm, canonical units) exceeds this.
+    - `accuracy`: the largest `error_estimate` a point may have and be `converged`
+      (docs/model.md §5.8).
+    - `max_substeps`: the finest resolution, as substeps of each of the `steps` (static); 1
+      turns the refinement off (every point at `steps`, flagged `inaccurate` where its
+      estimate or its time scales say that is not enough).
+    - `refinements`: re-solves at a finer resolution a point may get (static).
+
+    `steps` is the floor: a point is solved at `steps` first, and at `steps * substeps` where
+    its own time scales or its error estimate ask for more (docs/model.md §5.8).
     """
 
     steps: int = eqx.field(static=True, default=16)
@@ -80,6 +94,9 @@ class SolverConfig(eqx.Module):
     atol: float = eqx.field(static=True, default=1e-11)
     max_iterations: int = eqx.field(static=True, default=30)
     residual_tol: float = eqx.field(static=True, default=1e-8)
+    accuracy: float = eqx.field(static=True, default=2e-8)
+    max_substeps: int = eqx.field(static=True, default=1024)
+    refinements: int = eqx.field(static=True, default=1)
 
     def to_dict(self):
         """The settings as a plain `{field: value}` dict, in field order."""
@@ -88,13 +105,17 @@ class SolverConfig(eqx.Module):
     def __check_init__(self):
         if not (isinstance(self.steps, int) and self.steps >= 4):
             raise ValueError(f"solver.steps must be an integer >= 4, got {self.steps!r}")
-        for name in ("rtol", "atol", "residual_tol"):
+        for name in ("rtol", "atol", "residual_tol", "accuracy"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
                 raise ValueError(f"solver.{name} must be positive, got {value!r}")
-        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+        for name in ("max_iterations", "max_substeps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"solver.{name} must be an integer >= 1, got {value!r}")
+        if not (isinstance(self.refinements, int) and self.refinements >= 0):
             raise ValueError(
-                f"solver.max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+                f"solver.refinements must be an integer >= 0, got {self.refinements!r}")
 
 
 class SteadyState(eqx.Module):
@@ -266,12 +287,28 @@ def _broyden(fn, x0, config):
     return c.x, (jnp.max(jnp.abs(c.residual)), c.iteration, c.done)
 
 
+def harmonic_balance_start(osc, solve_drive):
+    """The shooting unknowns' harmonic-balance estimate `x0 = (tau0, p0[, drive])`."""
+    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
+    return jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
 def _shoot(osc, config, solve_drive):
     """Shooting unknowns of the orbit, from the harmonic-balance start; `(x, aux)`."""
-    tau0, p0, drive = _harmonic_balance(osc, solve_drive)
-    x0 = jnp.stack([tau0, p0, drive] if solve_drive else [tau0, p0])
+    x0 = harmonic_balance_start(osc, solve_drive)
     return _broyden(lambda x: residual(osc, x, config.steps, solve_drive), x0, config)
+
+
+def _refined(config, substeps):
+    return Refined(substeps=substeps, steps=config.steps, max_substeps=config.max_substeps)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3, 4))
+def _shoot_refined(osc, substeps, x0, config, solve_drive):
+    """`_shoot` at the resolution `Refined(substeps)`, from the start `x0`; `(x, aux)`."""
+    res = _refined(config, substeps)
+    return _broyden(lambda x: residual(osc, x, res, solve_drive), x0, config)
 
 
 def _shoot_jvp(config, solve_drive, primals, tangents):
@@ -288,15 +325,28 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
     # `_shoot` itself: differentiating this rule again (Hessians) applies the same rule to `x`
     # instead of differentiating the solver's iterations.
     x, aux = _shoot(osc, config, solve_drive)
+    return (x, aux), (_root_tangent(osc, dosc, x, config.steps, solve_drive),
+                      jax.tree.map(_zero_tangent, aux))
+
+
+def _root_tangent(osc, dosc, x, steps, solve_drive):
+    """`dx = -J^-1 (dr/dosc) dosc` at the root `x` at the resolution `steps`."""
     live = tuple(f for f in FIELDS if not isinstance(getattr(dosc, f), SymbolicZero))
-    jac, columns = residual_jacobians(osc, x, config.steps, solve_drive, live)
+    jac, columns = residual_jacobians(osc, x, steps, solve_drive, live)
     dr = sum((column * getattr(dosc, f) for f, column in columns.items()), jnp.zeros_like(x))
-    dx = -_small_inverse(jac) @ dr
-    zeros = jax.tree.map(_zero_tangent, aux)
-    return (x, aux), (dx, zeros)
+    return -_small_inverse(jac) @ dr
+
+
+def _shoot_refined_jvp(config, solve_drive, primals, tangents):
+    """`_shoot_jvp` at a refined resolution (the start `x0` moves nothing: no tangent)."""
+    osc, substeps, x0 = primals
+    x, aux = _shoot_refined(osc, substeps, x0, config, solve_drive)
+    dx = _root_tangent(osc, tangents[0], x, _refined(config, substeps), solve_drive)
+    return (x, aux), (dx, jax.tree.map(_zero_tangent, aux))
 
 
 _shoot.defjvp(_shoot_jvp, symbolic_zeros=True)
+_shoot_refined.defjvp(_shoot_refined_jvp, symbolic_zeros=True)
 
 
 def _zero_tangent(a):
@@ -317,7 +367,19 @@ def solve_canonical(osc, config=SolverConfig(), *, solve_drive=False):
 
     **Returns:** a `SteadyState`. Never raises on a failed point: `status` flags it.
     """
-    x, (res, iters, step_ok) = _shoot(osc, config, solve_drive)
+    return _steady_state_of(osc, config, solve_drive, _shoot(osc, config, solve_drive))
+
+
+def solve_canonical_refined(osc, config, substeps, x0, *, solve_drive=False):
+    """`solve_canonical` at the resolution `Refined(substeps)` (`config.steps` steps of
+    `substeps` substeps each), started from the unknowns `x0`."""
+    x0 = jax.lax.stop_gradient(x0)
+    shot = _shoot_refined(osc, substeps, x0, config, solve_drive)
+    return _steady_state_of(osc, config, solve_drive, shot)
+
+
+def _steady_state_of(osc, config, solve_drive, shot):
+    x, (res, iters, step_ok) = shot
     finite = jnp.all(jnp.isfinite(x)) & jnp.isfinite(res)
     ok = step_ok & (res <= config.residual_tol)
     status = Status.where(finite, Status.where(ok, Status.converged, Status.not_converged),
