@@ -42,9 +42,26 @@ frequencies, Q) and optimal springs (maximum of gain or efficiency over the stif
 systems, each a root of the central-difference derivative of this reference (relative step 1e-4:
 truncation and noise both about 1e-8 relative in the location) by `scipy.optimize.brentq`, and
 half-maxima by `brentq` on the reference gain itself.
+
+Corners (`--corners`, writing `corners.json`; points.json untouched): the corners and edges of the
+domain N in [0.01, 1e5], K_hat in [0.001, 1000], gamma in [0, 10] (`corner_point_set`: the 8
+corners and 12 edge midpoints of the box for each non-dimensional kind, the points issue 33
+names, and dimensional systems put at four corners from the non-dimensional results), about 30
+minutes with `--workers 2` on a loaded 2-core machine:
+
+    .venv/bin/python tests/reference/generate.py --corners --workers 2
+
+The same Newton, measurement and tight second run, on `CornerSystem`: absolute tolerances
+scaled to the wing amplitude and to the aerodynamic work (at the corners the drive's scale is up
+to 1e5 times the wing's and the aerodynamic work 1e-9 of `I w^2 s^2 T`), and scipy's implicit
+Radau instead of DOP853 where `gamma K_hat >= 1000` (at `gamma K_hat = 1e4`, DOP853 is
+stability-limited: 150 s a solve against Radau's 23 s). A few points (`CROSS_CHECK`) are solved
+by both integrators; the difference is stored per point (`cross_check`) and enters
+`stated_error` with the tight-run difference (`error`).
 """
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -61,6 +78,7 @@ ACCEPT = 1e-11
 DERIVATIVE_STEP = 1e-3  # relative (absolute for a zero-valued parameter: never used)
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "points.json")
+CORNERS_OUT = os.path.join(HERE, "corners.json")
 
 
 class ReferenceError(RuntimeError):
@@ -200,9 +218,7 @@ class System:
                         self.drag * abs(om) ** 3, self.structural_power(t, om), p, sign * p]
             return f
 
-        work_scale = self.inertia * w**2 * self.scale[0] ** 2 * period
-        atol8 = np.concatenate([atol2, ATOL * self.scale[0] * period * np.ones(2),
-                                ATOL * work_scale * np.ones(4)])
+        atol8 = self.measure_atol()
         y = np.concatenate([y0, np.zeros(6)])
         for a, b in zip(breaks[:-1], breaks[1:]):
             mid = 0.5 * (a + b)
@@ -215,6 +231,12 @@ class System:
         return dict(amplitude=amplitude, phase=math.atan2(b_cos, a_sin), work_aero=w_aero,
                     work_structural=w_struct, work_motor_net=w_net, work_motor_positive=w_pos,
                     efficiency=w_aero / w_pos, pieces=len(breaks) - 1)
+
+    def measure_atol(self):
+        """Absolute tolerances of the 8 measured states: state, Fourier integrals, 4 works."""
+        work_scale = self.inertia * self.w**2 * self.scale[0] ** 2 * self.period
+        return np.concatenate([ATOL * self.scale, ATOL * self.scale[0] * self.period * np.ones(2),
+                               ATOL * work_scale * np.ones(4)])
 
     def first_harmonic(self, y0):
         """Wing amplitude only (for the non-dimensional root solve), no splitting."""
@@ -229,6 +251,44 @@ class System:
         return math.hypot(*(2 / self.period * y[2:]))
 
 
+class CornerSystem(System):
+    """`System` for the corners of the domain (`--corners`): tolerances scaled to the WING and to
+    the aerodynamic work, and a choice of integrator.
+
+    At the corners the drive's angle scale is far from the wing's (series `K_hat = 0.001`: motor
+    amplitude 1e3-1e5 times the wing's; parallel `gamma K_hat = 1e4`: `T0 / (I w^2)` 1e4 times),
+    and the aerodynamic work 1e-9 to 1e-5 of `I w^2 s^2 T`, so that `System`'s absolute
+    tolerances would bound neither the wing's state nor the aerodynamic work to 1e-13. Here the
+    angle scale is the describing-function wing amplitude `|x|`, and every work state's absolute
+    tolerance `ATOL` times the describing-function aerodynamic work `(4 / 3 pi) Gamma w^3 |x|^3 T`
+    (the smallest of the works that matter: the structural work is checked relative to the
+    net motor work, which includes the aerodynamic one).
+
+    `method`: "DOP853" (explicit; stability-limited where `gamma K_hat / (I w)` or `Gamma |th'| / I`
+    is large) or "Radau" (implicit, order 5, finite-difference Jacobian).
+    """
+
+    def __init__(self, *args, method="DOP853", **kw):
+        super().__init__(*args, **kw)
+        self.method = method
+        th, om = self.harmonic_guess()
+        x = math.hypot(th, om / self.w)
+        self.scale = np.array([x, x * self.w])
+
+    def integrate(self, fun, y0, t0, t1, atol, **kw):
+        sol = solve_ivp(fun, (t0, t1), y0, method=self.method, rtol=self.rtol,
+                        atol=atol * self.atol_factor, **kw)
+        if sol.status != 0:
+            raise ReferenceError(sol.message)
+        return sol
+
+    def measure_atol(self):
+        x = self.scale[0]
+        aero = 4 / (3 * math.pi) * self.drag * (x * self.w) ** 3 * self.period
+        return np.concatenate([ATOL * self.scale, ATOL * x * self.period * np.ones(2),
+                               ATOL * aero * np.ones(4)])
+
+
 # --- the four model kinds ----------------------------------------------------------------------
 
 DIMENSIONAL_FIELDS = {
@@ -238,10 +298,10 @@ DIMENSIONAL_FIELDS = {
 NONDIMENSIONAL_FIELDS = ("weis_fogh", "reduced_stiffness", "loss")
 
 
-def solve_dimensional(kind, params, tight=False):
+def solve_dimensional(kind, params, tight=False, system=System):
     series = kind == "series"
     drive = params["motor_amplitude" if series else "torque_amplitude"]
-    sys_ = System(series, params["inertia"], params["stiffness"], params["drag"], params["loss"],
+    sys_ = system(series, params["inertia"], params["stiffness"], params["drag"], params["loss"],
                   drive, params["frequency"], tight)
     y0, mono, residual = sys_.steady_state()
     out = sys_.measure(y0)
@@ -260,16 +320,19 @@ def solve_dimensional(kind, params, tight=False):
     return out
 
 
-def solve_nondimensional(kind, params, tight=False):
-    """`(N, K_hat, gamma)` with `I = w = 1`: secant on log(drive) for unit wing amplitude."""
+def solve_nondimensional(kind, params, tight=False, system=System, noise_floor=False):
+    """`(N, K_hat, gamma)` with `I = w = 1`: secant on log(drive) for unit wing amplitude.
+
+    `noise_floor`: accept `|log(amplitude)| < 1e-12` at once (the corners: there the amplitude's
+    noise in the drive, from the Newton's `ACCEPT`, reaches 4e-13 and stalls the secant)."""
     series = kind == "series"
     n, k_hat, loss = params["weis_fogh"], params["reduced_stiffness"], params["loss"]
 
-    def system(drive):
-        return System(series, 1.0, k_hat, 1.0 / n, loss, drive, 1 / (2 * math.pi), tight)
+    def make(drive):
+        return system(series, 1.0, k_hat, 1.0 / n, loss, drive, 1 / (2 * math.pi), tight)
 
     def log_amplitude(log_drive, y=None):
-        s = system(math.exp(log_drive))
+        s = make(math.exp(log_drive))
         y0, _, _ = s.steady_state(y)
         return math.log(s.first_harmonic(y0)), y0
 
@@ -285,14 +348,15 @@ def solve_nondimensional(kind, params, tight=False):
     for _ in range(40):
         f1, y1 = log_amplitude(u1, y_prev * math.exp(u1 - u0))
         # Converged, or at the integration's noise floor in log(amplitude) (~1e-14).
-        if abs(f1) < 1e-14 or (abs(f1) < 1e-12 and (f1 == f0 or abs(u1 - u0) < 1e-14)):
+        if abs(f1) < 1e-14 or (abs(f1) < 1e-12 and (noise_floor or f1 == f0
+                                                     or abs(u1 - u0) < 1e-14)):
             break
         u0, u1, f0 = u1, u1 - f1 * (u1 - u0) / (f1 - f0), f1
         y_prev = y1
     else:
         raise ReferenceError("non-dimensional root solve did not converge")
     drive = math.exp(u1)
-    s = system(drive)
+    s = make(drive)
     y0, mono, residual = s.steady_state(y1)
     out = s.measure(y0)
     out.update(
@@ -307,9 +371,15 @@ def solve_nondimensional(kind, params, tight=False):
     return out
 
 
-def solve(form, kind, params, tight=False):
-    fn = solve_dimensional if form == "dimensional" else solve_nondimensional
-    return fn(kind, params, tight)
+def solve(form, kind, params, tight=False, method=None):
+    """One point; `method` None: `System` (the points.json path), else `CornerSystem(method)`."""
+    if method is None:
+        fn = solve_dimensional if form == "dimensional" else solve_nondimensional
+        return fn(kind, params, tight)
+    system = functools.partial(CornerSystem, method=method)
+    if form == "dimensional":
+        return solve_dimensional(kind, params, tight, system)
+    return solve_nondimensional(kind, params, tight, system, noise_floor=True)
 
 
 # --- the point set -----------------------------------------------------------------------------
@@ -497,6 +567,184 @@ def job_derivative(args):
     return point["index"], name, h_rel, out
 
 
+# --- the corners and edges of the domain (`--corners`, corners.json) ---------------------------
+
+DOMAIN = dict(weis_fogh=(0.01, 1e5), reduced_stiffness=(0.001, 1000.0), loss=(0.0, 10.0))
+# Implicit (Radau) where the structural damping rate gamma K_hat (I = w = 1) makes the explicit
+# DOP853 stability-limited: at gamma K_hat = 1e4 DOP853 takes 150 s a solve, Radau 23 s.
+RADAU_FROM = 1000.0
+# Points also solved with the other integrator; the difference is stored (`cross_check`).
+CROSS_CHECK = {(1.0, 50.0, 5.0), (0.2, 10.0, 2.0), (0.01, 1000.0, 10.0), (100.0, 50.0, 0.5),
+               (0.01, 0.001, 10.0)}
+# Dimensional systems put at corners: (kind, N, K_hat, gamma, inertia, frequency, wing amplitude).
+CORNER_DIMENSIONAL = [
+    ("series", 0.01, 1000.0, 10.0, 2.0e-3, 3.0, 0.6),
+    ("series", 1e5, 0.001, 0.0, 1.15e-2, 1.0, 0.5),
+    ("series", 0.01, 0.001, 10.0, 5.0e-2, 0.5, 0.3),
+    ("series", 1e5, 1000.0, 0.0, 1.0e-4, 20.0, 1.0),
+    ("parallel", 0.01, 1000.0, 10.0, 5.0e-2, 0.5, 0.3),
+    ("parallel", 1e5, 0.001, 0.0, 2.0e-3, 3.0, 0.6),
+    ("parallel", 0.01, 0.001, 10.0, 1.0e-4, 20.0, 1.0),
+    ("parallel", 1e5, 1000.0, 0.0, 1.15e-2, 1.0, 0.5),
+]
+
+
+def corner_method(n, k_hat, loss):
+    return "Radau" if loss * k_hat >= RADAU_FROM else "DOP853"
+
+
+def corner_point_set():
+    """Non-dimensional points of both kinds: the 8 corners of the domain box, the 12 edge
+    midpoints (geometric in N and K_hat, arithmetic in gamma), and the issue's points."""
+    (n0, n1), (k0, k1), (g0, g1) = DOMAIN.values()
+    mid = (math.sqrt(n0 * n1), math.sqrt(k0 * k1), 0.5 * (g0 + g1))
+    rows = [(n, k, g) for n in (n0, n1) for k in (k0, k1) for g in (g0, g1)]
+    rows += [(mid[0], k, g) for k in (k0, k1) for g in (g0, g1)]
+    rows += [(n, mid[1], g) for n in (n0, n1) for g in (g0, g1)]
+    rows += [(n, k, mid[2]) for n in (n0, n1) for k in (k0, k1)]
+    rows += [(0.05, 0.5, 0.0), (100.0, 50.0, 0.5), (1e4, 50.0, 0.5), (0.2, 10.0, 2.0),
+             (1.0, 50.0, 5.0)]
+    points = []
+    for kind in ("series", "parallel"):
+        for n, k, g in rows:
+            points.append(dict(form="nondimensional", kind=kind, method=corner_method(n, k, g),
+                               cross_check=(n, k, g) in CROSS_CHECK,
+                               params=dict(weis_fogh=n, reduced_stiffness=k, loss=g)))
+    return points
+
+
+def dimensional_at(kind, weis_fogh, reduced_stiffness, loss, forcing_amplitude, inertia,
+                   frequency, wing_amplitude):
+    """Dimensional fields whose steady state is the non-dimensional point (docs/model.md §3):
+    `Gamma = I / (N th0)`, `k = K_hat I w^2`, drive `A th0` (series) or `A I th0 w^2`."""
+    w = 2 * math.pi * frequency
+    p = dict(inertia=inertia, stiffness=reduced_stiffness * inertia * w**2,
+             drag=inertia / (weis_fogh * wing_amplitude), loss=loss, frequency=frequency)
+    if kind == "series":
+        p["motor_amplitude"] = forcing_amplitude * wing_amplitude
+    else:
+        p["torque_amplitude"] = forcing_amplitude * inertia * wing_amplitude * w**2
+    return p
+
+
+def _differences(base, other):
+    out = {}
+    for key in OBSERVABLES:
+        if key in base:
+            diff = abs(base[key] - other[key])
+            if key == "phase":
+                diff = abs(math.remainder(base[key] - other[key], 2 * math.pi))
+            out[key] = diff
+    return out
+
+
+def job_corner(point):
+    """`job_point` with the point's integrator, and a cross-check by the other one if asked."""
+    import warnings
+
+    t = time.time()
+    method = point["method"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Radau: rtol 2.5e-14 is raised to 2.2e-14 (100 eps)
+        base = solve(point["form"], point["kind"], point["params"], method=method)
+        tight = solve(point["form"], point["kind"], point["params"], tight=True, method=method)
+        other = None
+        if point.get("cross_check"):
+            other_method = "DOP853" if method == "Radau" else "Radau"
+            t1 = time.time()
+            other = solve(point["form"], point["kind"], point["params"], method=other_method)
+            other_seconds = time.time() - t1
+    out = dict(point, error=_differences(base, tight))
+    if other is not None:
+        out["cross_check"] = dict(_differences(base, other), method=other_method,
+                                  seconds=other_seconds)
+    else:
+        out.pop("cross_check", None)
+    out["reference"] = {k: v for k, v in base.items()
+                        if k in OBSERVABLES or k in ("pieces", "period_residual")}
+    out["seconds"] = time.time() - t
+    return out
+
+
+def _corner_key(point):
+    return json.dumps([point["form"], point["kind"], point["method"],
+                       bool(point.get("cross_check")),
+                       point["params"]], sort_keys=True)
+
+
+def corners_main(workers):
+    t0 = time.time()
+    points = corner_point_set()
+    results = []
+    # Finished points are kept, one JSON line each, in `corners.json.partial` (removed at the
+    # end), so that a run that stops part-way resumes where it stopped.
+    partial = CORNERS_OUT + ".partial"
+    cached = {}
+    if os.path.exists(partial):
+        with open(partial) as f:
+            for line in f:
+                r = json.loads(line)
+                cached[_corner_key(r)] = r
+
+    def run(batch):
+        todo = [p for p in batch if _corner_key(p) not in cached]
+        results.extend(dict(cached[_corner_key(p)], index=p["index"]) for p in batch
+                       if _corner_key(p) in cached)
+        for r in pool.map(job_corner, todo):
+            with open(partial, "a") as f:
+                f.write(json.dumps(r) + "\n")
+            results.append(r)
+            p, q = r["params"], r["reference"]
+            print(f"corner {r['index']:3d} {r['form']:14s} {r['kind']:8s} {r['method']:6s} "
+                  f"N={q['weis_fogh']:.4g} K={q['reduced_stiffness']:.4g} "
+                  f"gamma={p['loss']:g} {r['seconds']:6.1f} s", file=sys.stderr, flush=True)
+
+    for i, p in enumerate(points):
+        p["index"] = i
+    with ProcessPoolExecutor(workers) as pool:
+        # Slowest first, so that the two workers end together.
+        run(sorted(points, key=lambda p: -p["params"]["loss"] * p["params"]["reduced_stiffness"]))
+        by_nd = {(r["kind"], *r["params"].values()): r for r in results}
+        dimensional = []
+        for kind, n, k, g, inertia, frequency, th0 in CORNER_DIMENSIONAL:
+            nd = by_nd[(kind, n, k, g)]
+            dimensional.append(dict(
+                form="dimensional", kind=kind, method=nd["method"], cross_check=False,
+                index=len(points) + len(dimensional),
+                params=dimensional_at(kind, n, k, g, nd["reference"]["forcing_amplitude"],
+                                      inertia, frequency, th0)))
+        run(dimensional)
+    results.sort(key=lambda r: r["index"])
+    stated = {}
+    for r in results:
+        for source in (r["error"], r.get("cross_check", {})):
+            for k, v in source.items():
+                if k in OBSERVABLES:
+                    ref = abs(r["reference"][k]) if k != "phase" else 1.0
+                    stated[k] = max(stated.get(k, 0.0), v / ref if ref > 0 else v)
+    doc = dict(
+        description=("Independent scipy reference of the spring-wing models at the corners and "
+                     "edges of the domain N in [0.01, 1e5], K_hat in [0.001, 1000], gamma in "
+                     "[0, 10]; generated by `tests/reference/generate.py --corners` (see its "
+                     "docstring and CornerSystem)."),
+        domain=DOMAIN, rtol=RTOL, atol=ATOL, tight_rtol=TIGHT_RTOL,
+        tight_atol_factor=TIGHT_ATOL_FACTOR, radau_from_loss_times_stiffness=RADAU_FROM,
+        stated_error=dict(sorted(stated.items()),
+                          note=("max over points of |run - tighter run| and, where computed, "
+                                "|run - run by the other integrator| (`cross_check`), relative "
+                                "to the value (phase: absolute, rad)")),
+        seconds=time.time() - t0,
+        points=[{k: r[k] for k in ("index", "form", "kind", "method", "params", "reference",
+                                   "error", "cross_check", "seconds") if k in r}
+                for r in results],
+    )
+    with open(CORNERS_OUT, "w") as f:
+        json.dump(doc, f, indent=1)
+    os.remove(partial)
+    print(f"{len(results)} corner points, {time.time() - t0:.0f} s; stated error {stated}",
+          file=sys.stderr)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=1)
@@ -504,7 +752,12 @@ def main():
     parser.add_argument("--no-derivatives", action="store_true")
     parser.add_argument("--analyses-only", action="store_true",
                         help="recompute only the analyses, keeping the stored points")
+    parser.add_argument("--corners", action="store_true",
+                        help="the corners and edges of the domain instead, to corners.json")
     args = parser.parse_args()
+    if args.corners:
+        corners_main(args.workers)
+        return
     if args.analyses_only:
         with open(OUT) as f:
             doc = json.load(f)
