@@ -17,8 +17,6 @@ theme:
     - scheme: default
       primary: white
       accent: indigo
-  icon:
-    repo: fontawesome/brands/github
   font: false  # no Google Fonts: the site builds and reads offline
 
 plugins:
