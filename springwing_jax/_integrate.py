@@ -108,7 +108,7 @@ def _unpack(z, n):
 
 
 class Refined(eqx.Module):
-    """A finer resolution of a point (docs/model.md §5.8): each of the `steps` Runge-Kutta steps
+    """A finer resolution of a point (docs/model.md §5.10): each of the `steps` Runge-Kutta steps
     split into `substeps` equal substeps.
 
     `steps` and `max_substeps` are static; `substeps` is a traced integer (one per point under
@@ -267,14 +267,16 @@ def _refined_scan(rates, t0, y0, length, res, tableau, save_nodes, accumulate):
         def run(carry):
             def body(carry, i):
                 return substep(j * _SUBSTEP_BLOCK + i, carry), None
-            return jax.lax.scan(jax.checkpoint(body), carry, jnp.arange(_SUBSTEP_BLOCK, dtype=jnp.int32))[0]
+            ks = jnp.arange(_SUBSTEP_BLOCK, dtype=jnp.int32)
+            return jax.lax.scan(jax.checkpoint(body), carry, ks)[0]
         return jax.lax.cond(j * _SUBSTEP_BLOCK < sub_all, run, lambda carry: carry, carry), None
 
     def outer(carry, x):
         z, acc = carry
         sd, cd = x
         phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
-        y, _, acc = jax.lax.scan(block, (_unpack(z, n), phase, acc), jnp.arange(blocks, dtype=jnp.int32))[0]
+        js = jnp.arange(blocks, dtype=jnp.int32)
+        y, _, acc = jax.lax.scan(block, (_unpack(z, n), phase, acc), js)[0]
         z_next = _pack(y)
         return (z_next, acc), (z_next if save_nodes else None)
 

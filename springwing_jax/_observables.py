@@ -59,7 +59,7 @@ class PeriodObservables(eqx.Module):
     @property
     def error_estimate(self):
         """Estimated relative error of the observables: the larger of `|energy_residual|` and
-        `|quadrature_residual|` (docs/model.md §5.8); NaN or inf where they are not finite."""
+        `|quadrature_residual|` (docs/model.md §5.10); NaN or inf where they are not finite."""
         return jnp.maximum(jnp.abs(self.energy_residual), jnp.abs(self.quadrature_residual))
 
 

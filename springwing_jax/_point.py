@@ -8,16 +8,16 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from ._floquet import floquet_modulus, settling_periods
+from ._integrate import Refined, batch_max
 from ._observable import observable
 from ._observables import period_observables, period_timeseries
-from ._integrate import Refined, batch_max
 from ._steady import (
     SolverConfig,
     Status,
     harmonic_balance_start,
+    refines,
     solve_canonical,
     solve_canonical_refined,
-    steady_state,
 )
 from ._twins import jit_twin
 from .models import AbstractSpringWing
@@ -98,20 +98,41 @@ def solve_point(model: AbstractSpringWing, config: SolverConfig = SolverConfig()
     the periodic orbit); with `throw=False`, never raises for a point that fails (under `vmap`
     or not).
     """
-    require_point(model)
-    osc = model.canonical()
-    solve_drive = model.solve_drive
-    ss = solve_canonical(osc, config, solve_drive=solve_drive)
-    result = _result(model, config, ss, period_observables(ss, config.steps),
-                     jnp.ones((), jnp.int32))
-    if config.max_substeps > 1 and config.refinements > 0:
-        result = _refine(model, config, osc, solve_drive, ss, result)
+    result, _, _ = _solve(model, config)
     if throw:
         result = result.status.error_if(result, ~result.converged)
     return result
 
 
-# The a priori resolution rule (docs/model.md §5.8): a step `h` (drive-phase units) may be at
+def _solve(model, config):
+    """`(PointResult, SteadyState, substeps)`: the point at the resolution it was accepted at
+    (`config.steps` steps of `substeps` substeps each)."""
+    require_point(model)
+    osc = model.canonical()
+    ss = solve_canonical(osc, config, solve_drive=model.solve_drive)
+    one = jnp.ones((), jnp.int32)
+    if not refines(config):
+        return _result(model, config, ss, period_observables(ss, config.steps), one), ss, one
+    # A point whose floor solve failed outright is measured on a benign stand-in (its values
+    # are discarded), so that the discarded branch stays finite and passes no NaN to the
+    # derivatives of the re-solved one.
+    result = _result(model, config, ss, period_observables(_benign(ss), config.steps), one)
+    return _refine(model, config, osc, ss, result)
+
+
+def _benign(ss):
+    """`ss` with a damped stand-in orbit where its solve is not finite."""
+    x = jnp.stack([ss.phase_start, ss.angle_start, ss.oscillator.drive])
+    bad = ~jnp.all(jnp.isfinite(x))
+    o = ss.oscillator
+    stand_in = (o.stiffness, o.loss, o.drag, o.drive, ss.phase_start, ss.angle_start)
+    values = (1.0, 1.0, 0.1, 0.1, 0.0, 0.1)
+    new = tuple(jnp.where(bad, v, jnp.asarray(a, float)) for a, v in zip(stand_in, values))
+    return eqx.tree_at(lambda s: (s.oscillator.stiffness, s.oscillator.loss, s.oscillator.drag,
+                                  s.oscillator.drive, s.phase_start, s.angle_start), ss, new)
+
+
+# The a priori resolution rule (docs/model.md §5.10): a step `h` (drive-phase units) may be at
 # most `_STEP_RATE / rate` for the point's fastest rate `max(gamma K, 2 c A, sqrt(K) / 2)`.
 _STEP_RATE = 1.5
 
@@ -144,16 +165,21 @@ def _accurate(osc, config, result, amplitude, substeps):
     return fast_ok & (result.error_estimate <= config.accuracy)
 
 
-def _refine(model, config, osc, solve_drive, ss, result):
+def _refine(model, config, osc, ss, result):
     """Re-solve, at a finer resolution, the points whose time scales or error estimate ask for
     it, up to `config.refinements` times; a point still short of the accuracy at the finest
     resolution is flagged `inaccurate` (NaN observables). A batch in which no point needs a
-    refinement skips it (`batch_max`): the points that are comfortable pay nothing."""
+    refinement skips it (`batch_max`): the points that are comfortable pay nothing.
+
+    **Returns:** `(result, steady_state, substeps)` of each point as accepted or flagged.
+    """
+    solve_drive = model.solve_drive
     hb = harmonic_balance_start(osc, solve_drive)
     hb_amp = jnp.abs(hb[1]) if not solve_drive else jnp.ones_like(hb[1])
-    x = jnp.stack([ss.phase_start, ss.angle_start]
-                  + ([ss.oscillator.drive] if solve_drive else []))
-    raw = result
+
+    def unknowns(s):
+        return jnp.stack([s.phase_start, s.angle_start]
+                         + ([s.oscillator.drive] if solve_drive else []))
 
     def amplitude_of(r):
         a = r.wing_amplitude / model.angle_scale()
@@ -163,36 +189,42 @@ def _refine(model, config, osc, solve_drive, ss, result):
         return (r.status == Status.converged) & _accurate(osc, config, r, amplitude_of(r), sub)
 
     sub = jnp.ones((), jnp.int32)
-    ok = ok_of(raw, sub)
-    # where the solve failed outright the estimate says nothing: the rate alone decides
-    x = jnp.where(jnp.all(jnp.isfinite(x)) & (raw.status == Status.converged), x, hb)
+    ok = ok_of(result, sub)
+    # Each re-solve starts from the last finite root; where the solve failed outright, from
+    # the harmonic balance (and its estimate says nothing: the rates alone set the resolution).
+    x = unknowns(ss)
+    x = jnp.where(jnp.all(jnp.isfinite(x)) & (result.status == Status.converged), x, hb)
 
     def round_(_, carry):
-        raw, x, sub, ok = carry
+        raw, ss, x, sub, ok = carry
         want = jnp.where(ok, sub, _substeps_needed(osc, config, raw, amplitude_of(raw), sub))
         need = ~ok & (want > sub)
 
         def resolve():
             fine = solve_canonical_refined(osc, config, want, x, solve_drive=solve_drive)
             res = Refined(substeps=want, steps=config.steps, max_substeps=config.max_substeps)
-            new = _result(model, config, fine, period_observables(fine, res), want)
-            return new, jnp.stack([fine.phase_start, fine.angle_start]
-                                  + ([fine.oscillator.drive] if solve_drive else []))
+            return _result(model, config, fine, period_observables(fine, res), want), fine
 
-        new, xf = jax.lax.cond(batch_max(need.astype(jnp.int32)) > 0, resolve, lambda: (raw, x))
-        raw = jax.tree.map(lambda a, b: jnp.where(need, a, b), new, raw)
+        new, fine = jax.lax.cond(batch_max(need.astype(jnp.int32)) > 0, resolve,
+                                 lambda: (raw, ss))
+        pick = lambda a, b: jnp.where(need, a, b)  # noqa: E731
+        raw, ss = jax.tree.map(pick, new, raw), jax.tree.map(pick, fine, ss)
+        xf = unknowns(fine)
         x = jnp.where(need & jnp.all(jnp.isfinite(xf)), xf, x)
         sub = jnp.where(need, want, sub)
-        return raw, x, sub, ok | (need & ok_of(raw, sub))
+        return raw, ss, x, sub, ok | (need & ok_of(raw, sub))
 
-    raw, x, sub, ok = jax.lax.fori_loop(0, config.refinements, round_, (raw, x, sub, ok))
+    raw, ss, _, sub, ok = jax.lax.fori_loop(0, config.refinements, round_,
+                                            (result, ss, x, sub, ok))
     flag = (raw.status == Status.converged) & ~ok
     status = Status.where(flag, Status.inaccurate, raw.status)
     converged = status == Status.converged
-    return eqx.tree_at(
+    result = eqx.tree_at(
         lambda r: (r.status, r.converged) + tuple(getattr(r, k) for k in _OBSERVED), raw,
         (status, converged) + tuple(jnp.where(converged, getattr(raw, k), jnp.nan)
                                     for k in _OBSERVED))
+    ss = eqx.tree_at(lambda s: s.status, ss, Status.where(flag, Status.inaccurate, ss.status))
+    return result, ss, sub
 
 
 def _result(model, config, ss, obs, substeps):
@@ -247,8 +279,13 @@ def point_timeseries(model: AbstractSpringWing,
     `velocity`, `acceleration`, torques `aero`, `inertial`, `elastic`, `structural`, `motor`
     (N m for dimensional points, in units of `I w^2 th0` otherwise), `motor_power`.
     """
-    ss = steady_state(model, config)
+    _, ss, substeps = _solve(model, config)
     ts = period_timeseries(ss, config.steps)
+    if refines(config):
+        res = Refined(substeps=substeps, steps=config.steps, max_substeps=config.max_substeps)
+        fine = jax.lax.cond(batch_max(substeps) > 1, lambda: period_timeseries(ss, res),
+                            lambda: ts)
+        ts = jax.tree.map(lambda a, b: jnp.where(substeps > 1, a, b), fine, ts)
     scale = model.angle_scale()
     if model.dimensional:
         w = model.omega

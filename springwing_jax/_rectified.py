@@ -182,7 +182,7 @@ def hermite_net_work(osc, tau0, nodes):
 
     The integrator carries the same integral as a state, to the order of the Runge-Kutta method,
     so the difference of the two measures the interpolant's error, the rectified work's own
-    (`docs/model.md` §5.8): a part of `error_estimate`. Not differentiated (an estimate).
+    (`docs/model.md` §5.10): a part of `error_estimate`. Not differentiated (an estimate).
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(*jax.lax.stop_gradient((osc, tau0, nodes)))

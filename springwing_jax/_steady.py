@@ -71,22 +71,24 @@ class SolverConfig(eqx.Module):
 
     **Fields:**
 
-    - `steps`: Dormand-Prince 8 steps per half period (static). The default 16 gives relative
-      errors of about 1e-8 in efficiency and 1e-10 in phase over `N` in [0.3, 30], `K_hat` in
-      [0.2, 5], `gamma` in [0, 0.5]; `tests/test_convergence.py` shows the order study.
+    - `steps`: Dormand-Prince 8 steps per half period (static), the floor of each point's
+      resolution. 16 alone gives relative errors of about 1e-8 in efficiency and 1e-10 in
+      phase over `N` in [0.3, 30], `K_hat` in [0.2, 5], `gamma` in [0, 0.5]
+      (`tests/test_convergence.py` shows the order study); elsewhere points are refined.
     - `rtol`, `atol`: step tolerances of the (quasi-)Newton solve on the shooting unknowns.
     - `max_iterations`: iteration cap of that (Broyden) solve (static).
     - `residual_tol`: a point is flagged as not converged when the periodicity residual
       (max-norm, canonical units) exceeds this.
     - `accuracy`: the largest `error_estimate` a point may have and be `converged`
-      (docs/model.md §5.8).
-    - `max_substeps`: the finest resolution, as substeps of each of the `steps` (static); 1
-      turns the refinement off (every point at `steps`, flagged `inaccurate` where its
-      estimate or its time scales say that is not enough).
+      (docs/model.md §5.10).
+    - `max_substeps`: the finest resolution, as substeps of each of the `steps` (static).
     - `refinements`: re-solves at a finer resolution a point may get (static).
 
     `steps` is the floor: a point is solved at `steps` first, and at `steps * substeps` where
-    its own time scales or its error estimate ask for more (docs/model.md §5.8).
+    its own time scales or its error estimate ask for more; a point that cannot meet
+    `accuracy` at `max_substeps` is flagged `inaccurate` (docs/model.md §5.10).
+    `max_substeps=1` or `refinements=0` turns both off: every point at exactly `steps` (its
+    `error_estimate` still reported), for convergence studies.
     """
 
     steps: int = eqx.field(static=True, default=16)
@@ -95,7 +97,7 @@ class SolverConfig(eqx.Module):
     max_iterations: int = eqx.field(static=True, default=30)
     residual_tol: float = eqx.field(static=True, default=1e-8)
     accuracy: float = eqx.field(static=True, default=2e-8)
-    max_substeps: int = eqx.field(static=True, default=1024)
+    max_substeps: int = eqx.field(static=True, default=2048)
     refinements: int = eqx.field(static=True, default=1)
 
     def to_dict(self):
@@ -300,6 +302,11 @@ def _shoot(osc, config, solve_drive):
     return _broyden(lambda x: residual(osc, x, config.steps, solve_drive), x0, config)
 
 
+def refines(config):
+    """Whether `config` lets a point be re-solved at a finer resolution."""
+    return config.max_substeps > 1 and config.refinements > 0
+
+
 def _refined(config, substeps):
     return Refined(substeps=substeps, steps=config.steps, max_substeps=config.max_substeps)
 
@@ -325,14 +332,23 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
     # `_shoot` itself: differentiating this rule again (Hessians) applies the same rule to `x`
     # instead of differentiating the solver's iterations.
     x, aux = _shoot(osc, config, solve_drive)
-    return (x, aux), (_root_tangent(osc, dosc, x, config.steps, solve_drive),
+    return (x, aux), (_root_tangent(osc, dosc, x, config.steps, solve_drive, refines(config)),
                       jax.tree.map(_zero_tangent, aux))
 
 
-def _root_tangent(osc, dosc, x, steps, solve_drive):
+def _root_tangent(osc, dosc, x, steps, solve_drive, refining):
     """`dx = -J^-1 (dr/dosc) dosc` at the root `x` at the resolution `steps`."""
     live = tuple(f for f in FIELDS if not isinstance(getattr(dosc, f), SymbolicZero))
     jac, columns = residual_jacobians(osc, x, steps, solve_drive, live)
+    if refining:
+        # A point that fails at the floor resolution and is re-solved finer: its discarded
+        # coarse root must give a zero tangent, not NaN (a NaN there would leak through the
+        # `where` that discards it, as NaN times a zero cotangent).
+        finite = jnp.all(jnp.isfinite(jac))
+        for column in columns.values():
+            finite = finite & jnp.all(jnp.isfinite(column))
+        jac = jnp.where(finite, jac, jnp.eye(jac.shape[0], dtype=jac.dtype))
+        columns = {f: jnp.where(finite, c, 0.0) for f, c in columns.items()}
     dr = sum((column * getattr(dosc, f) for f, column in columns.items()), jnp.zeros_like(x))
     return -_small_inverse(jac) @ dr
 
@@ -341,7 +357,7 @@ def _shoot_refined_jvp(config, solve_drive, primals, tangents):
     """`_shoot_jvp` at a refined resolution (the start `x0` moves nothing: no tangent)."""
     osc, substeps, x0 = primals
     x, aux = _shoot_refined(osc, substeps, x0, config, solve_drive)
-    dx = _root_tangent(osc, tangents[0], x, _refined(config, substeps), solve_drive)
+    dx = _root_tangent(osc, tangents[0], x, _refined(config, substeps), solve_drive, True)
     return (x, aux), (dx, jax.tree.map(_zero_tangent, aux))
 
 

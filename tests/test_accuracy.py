@@ -1,0 +1,117 @@
+"""Accuracy everywhere in the stated domain (docs/model.md §5.10): every point of the corner
+grid converges, every converged point of random points over the whole domain has its energy
+balance and error estimate within the accuracy, a point that cannot be resolved is flagged, and
+the re-solved points agree with the same engine at a fine fixed resolution. (The independent
+scipy reference at the corners is held by `tests/test_corners.py`.)
+
+One compiled `jit(vmap(solve_point))` per model kind, of one batch shape, serves the grid and the
+random points."""
+
+import functools
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import springwing_jax as sw
+
+KINDS = {"series": sw.NondimensionalSeries, "parallel": sw.NondimensionalParallel}
+CONFIG = sw.SolverConfig()
+GRID = np.array(list(itertools.product([0.05, 0.2, 1, 100, 1e3, 1e4],
+                                       [0.01, 0.1, 0.5, 3, 10, 50], [0, 0.5, 2, 5])))
+
+
+def domain_sample(n, seed):
+    """`n` points log-uniform over N in [0.01, 1e5], K_hat in [0.001, 1000], a fifth of them
+    with gamma = 0 and the others log-uniform in [0.01, 10], the domain's corners included."""
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([10 ** rng.uniform(-2, 5, n), 10 ** rng.uniform(-3, 3, n),
+                           np.where(rng.uniform(size=n) < 0.2, 0.0,
+                                    10 ** rng.uniform(-2, 1, n))])
+    corners = np.array(list(itertools.product([0.01, 1e5], [1e-3, 1e3], [0.0, 10.0])))
+    pts[:len(corners)] = corners
+    return pts
+
+
+@functools.cache
+def solver(config=CONFIG):
+    return jax.jit(jax.vmap(lambda m: sw.solve_point(m, config)))
+
+
+@functools.cache
+def solved(kind, which):
+    pts = GRID if which == "grid" else domain_sample(len(GRID), seed=7)
+    model = KINDS[kind](weis_fogh=jnp.asarray(pts[:, 0]), reduced_stiffness=jnp.asarray(pts[:, 1]),
+                        loss=jnp.asarray(pts[:, 2]))
+    return pts, model, jax.tree.map(np.asarray, solver()(model))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_corner_grid_converges(kind):
+    """The 144 points of the corner grid, 104 of which failed or were wrong at a fixed 16 steps,
+    all converge, with their estimates and energy balances within the accuracy; points that
+    need it were re-solved finer, and the comfortable ones kept the floor."""
+    pts, _, r = solved(kind, "grid")
+    assert r.converged.all(), pts[~r.converged]
+    assert (r.error_estimate <= CONFIG.accuracy).all()
+    assert (np.abs(r.energy_residual) <= CONFIG.accuracy).all()
+    assert (r.steps % CONFIG.steps == 0).all() and (r.steps >= CONFIG.steps).all()
+    drag_stiff = pts[:, 0] == 0.05
+    assert (r.steps[drag_stiff] > CONFIG.steps).all()
+    comfortable = (pts[:, 0] == 1) & (pts[:, 1] == 0.5) & (pts[:, 2] == 0)
+    assert (r.steps[comfortable] == CONFIG.steps).all()
+    assert np.isfinite(r.efficiency).all() and (r.floquet_modulus < 1).all()
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_domain_property(kind):
+    """Random points of the whole domain (its 8 corners among them): every converged point has
+    its error estimate and energy residual within the accuracy and finite observables; every
+    other point is flagged with a status and NaN observables. (At most the extreme-stiffness
+    corner may be flagged.)"""
+    pts, _, r = solved(kind, "domain")
+    ok = r.converged
+    assert (r.error_estimate[ok] <= CONFIG.accuracy).all()
+    assert (np.abs(r.energy_residual[ok]) <= CONFIG.accuracy).all()
+    assert np.isfinite(r.efficiency[ok]).all() and np.isfinite(r.phase[ok]).all()
+    codes = np.asarray(r.status._value)
+    assert np.isnan(r.efficiency[~ok]).all() and (codes[~ok] != codes[ok][0]).all()
+    assert ok.mean() >= 0.97, pts[~ok]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("which", ["grid", "domain"])
+def test_against_a_fine_fixed_resolution(kind, which):
+    """The converged points agree with the same engine at 8192 fixed steps per half period (no
+    refinement; the stiffest points need that many to be stable) to the stated accuracy:
+    1e-8 in the forcing and phase, 5e-8 in efficiency and works."""
+    pts, model, r = solved(kind, which)
+    fine = jax.tree.map(np.asarray, solver(sw.SolverConfig(steps=8192, max_substeps=1))(model))
+    ok = r.converged & fine.converged
+    assert ok.sum() >= 0.97 * len(pts)
+
+    def rel(name):
+        a, b = getattr(r, name)[ok], getattr(fine, name)[ok]
+        return np.max(np.abs(a / b - 1))
+
+    assert rel("forcing_amplitude") <= 1e-8
+    assert np.max(np.abs(r.phase[ok] - fine.phase[ok])) <= 1e-8
+    assert rel("efficiency") <= 5e-8
+    assert rel("work_aero") <= 5e-8 and rel("work_motor_positive") <= 5e-8
+
+
+def test_inaccurate_is_flagged():
+    """A stiff point (gamma K_hat = 250) that its finest allowed resolution cannot resolve is
+    flagged `inaccurate` with NaN observables; with room to refine it converges."""
+    model = sw.NondimensionalSeries(weis_fogh=jnp.asarray([1.0, 1.0]),
+                                    reduced_stiffness=jnp.asarray([50.0, 0.5]),
+                                    loss=jnp.asarray([5.0, 0.0]))
+    r = solver(sw.SolverConfig(max_substeps=4))(model)
+    flagged = r.status == sw.Status.inaccurate
+    assert bool(flagged[0]) and not bool(flagged[1])
+    assert not bool(r.converged[0]) and np.isnan(r.efficiency[0]) and np.isnan(r.gain[0])
+    assert bool(r.converged[1]) and np.isfinite(r.efficiency[1])
+    assert "accuracy" in sw.status_message(int(np.asarray(r.status._value)[0]))
