@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
+from springwing_jax._steady import status_message
 
 KINDS = (sw.NondimensionalSeries, sw.NondimensionalParallel)
 FINE, FINER = 4096, 8192
@@ -126,7 +127,7 @@ def domain(n):
         out[cls.__name__] = dict(
             points=n,
             converged=int(np.sum(on.converged)),
-            flagged={sw.status_message(s).split(":")[0][:60]: int(np.sum(statuses == s))
+            flagged={status_message(s).split(":")[0][:60]: int(np.sum(statuses == s))
                      for s in np.unique(statuses) if s != 0},
             worst_error_converged=worst_errors(on, ref, ok),
             steps_chosen_max=int(np.max(np.asarray(on.steps))),

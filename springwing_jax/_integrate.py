@@ -42,7 +42,7 @@ def compiler_options(backend=None):
     backend): `jax.jit(jax.vmap(sw.solve_point), compiler_options=sw.compiler_options())`.
     Empty except on a CPU, where they ask XLA for 512-bit vectors: bitwise the same results
     (`tests/test_transforms.py`), and about 1.6x faster solves of a batch on a CPU with AVX-512.
-    On one with AVX2 only they change nothing (`python -m benchmarks.chunk_options`).
+    On one with AVX2 only they change nothing (`python -m benchmarks.studies.chunk_options`).
 
     A compile option is per executable: it applies to the `jax.jit` that is given it, and a
     solve traced inside a caller's own `jax.jit` runs with the caller's options.

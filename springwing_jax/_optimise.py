@@ -34,6 +34,8 @@ class StiffnessOptimum(eqx.Module):
         "1", "kinematic gain at the optimum", series_only=True)
     efficiency: Float[Array, "*batch"] = observable("1", "dynamic efficiency at the optimum")
     weis_fogh: Float[Array, "*batch"] = observable("1", "Weis-Fogh number at the optimum")
+    error_estimate: Float[Array, "*batch"] = observable(
+        "1", "estimated relative error of the solve at the optimum (PointResult.error_estimate)")
     bennett_reduced_stiffness: Float[Array, "*batch"] = observable(
         "1", "Bennett's sqrt(1 + 4/N^2) at that N")
     converged: Bool[Array, "*batch"] = observable(
@@ -55,6 +57,7 @@ def _optimum(point_at, log_grid, objective, stiffness_of):
         gain=jnp.where(ok, res.gain, nan),
         efficiency=jnp.where(ok, res.efficiency, nan),
         weis_fogh=res.weis_fogh,
+        error_estimate=res.error_estimate,
         bennett_reduced_stiffness=bennett_reduced_stiffness(res.weis_fogh),
         converged=ok,
     )
@@ -124,6 +127,8 @@ class MinimumGradient(eqx.Module):
         "1", "K_hat minimising |grad eta| over (N, K_hat)")
     gradient_norm: Float[Array, "*batch"] = observable("1", "|grad eta| there")
     efficiency: Float[Array, "*batch"] = observable("1", "dynamic efficiency there")
+    error_estimate: Float[Array, "*batch"] = observable(
+        "1", "estimated relative error of the solve at the minimum-gradient point (PointResult.error_estimate)")
     converged: Bool[Array, "*batch"] = observable(
         "1", "minimum bracketed and solves converged", dtype=np.bool_)
 
@@ -185,6 +190,7 @@ def minimum_gradient_stiffness(system: AbstractSpringWing,
         reduced_stiffness=jnp.where(ok, jnp.exp(found.x), nan),
         gradient_norm=jnp.where(ok, norm, nan),
         efficiency=jnp.where(ok, res.efficiency, nan),
+        error_estimate=res.error_estimate,
         converged=ok,
     )
 

@@ -48,6 +48,8 @@ class Resonance(eqx.Module):
     bennett_frequency: Float[Array, "*batch"] = observable(
         "Hz", "f_n / (1 + 4/N^2)^(1/4) at that N")
     efficiency: Float[Array, "*batch"] = observable("1", "dynamic efficiency at resonance")
+    error_estimate: Float[Array, "*batch"] = observable(
+        "1", "estimated relative error of the solve at the resonance (PointResult.error_estimate)")
     converged: Bool[Array, "*batch"] = observable(
         "1", "peak bracketed and all solves converged", dtype=np.bool_)
     has_lower_half: Bool[Array, "*batch"] = observable(
@@ -108,6 +110,7 @@ def resonance_and_gains(system, config=SolverConfig(), frequencies=(), *, scan_p
         reduced_stiffness=peak.reduced_stiffness,
         bennett_frequency=bennett_frequency(f_n, peak.weis_fogh),
         efficiency=peak.efficiency,
+        error_estimate=peak.error_estimate,
         converged=converged,
         has_lower_half=found.has_lower,
     ), found.also

@@ -54,6 +54,10 @@ FAST = [
     "tests/test_gradients_reference.py::test_jvp_against_reference_differences"
     "[dimensional-series]",
     "tests/test_step_rise.py::test_rise_periods_where_the_threshold_decides_the_count",
+    "tests/test_accuracy.py::test_inaccurate_is_flagged",
+    *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
+      for test in (f"test_corner_grid_converges[{kind}]",
+                   f"test_against_a_fine_fixed_resolution[grid-{kind}]")),
 ]
 
 # (name, file relative to springwing_jax/, exact old text, new text)
@@ -107,6 +111,18 @@ MUTANTS = [
     ("rise periods counted at 50% instead of 63% of the step", "dynamics/_step.py",
      "rise_periods_63=jnp.where(ok, _first_period(fraction, 0.63), nan),",
      "rise_periods_63=jnp.where(ok, _first_period(fraction, 0.5), nan),"),
+    ("the resolution rule ignores the drag's rate", "_point.py",
+     "jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude)",
+     "jnp.maximum(osc.loss * osc.stiffness, 0 * osc.drag * amplitude)"),
+    ("error estimate without the quadrature residual", "_observables.py",
+     "return jnp.maximum(jnp.abs(self.energy_residual), jnp.abs(self.quadrature_residual))",
+     "return jnp.abs(self.energy_residual)"),
+    ("a point that cannot reach the accuracy reported as converged", "_point.py",
+     "status = Status.where(flag, Status.inaccurate, raw.status)",
+     "status = raw.status"),
+    ("a refined point's substep from the batch's largest count, not its own", "_integrate.py",
+     "h = (length / steps) / sub.astype(jnp.result_type(float))",
+     "h = (length / steps) / jnp.maximum(sub, sub_all).astype(jnp.result_type(float))"),
 ]
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import springwing_jax as sw
+from springwing_jax._steady import status_message
 
 KINDS = {"series": sw.NondimensionalSeries, "parallel": sw.NondimensionalParallel}
 CONFIG = sw.SolverConfig()
@@ -81,9 +82,9 @@ def test_domain_property(kind):
     assert ok.mean() >= 0.97, pts[~ok]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("which", ["grid", "domain"])
+@pytest.mark.parametrize("which", [
+    "grid", pytest.param("domain", marks=pytest.mark.slow)])
 def test_against_a_fine_fixed_resolution(kind, which):
     """The converged points agree with the same engine at 8192 fixed steps per half period (no
     refinement; the stiffest points need that many to be stable) to the stated accuracy:
@@ -104,14 +105,16 @@ def test_against_a_fine_fixed_resolution(kind, which):
 
 
 def test_inaccurate_is_flagged():
-    """A stiff point (gamma K_hat = 250) that its finest allowed resolution cannot resolve is
-    flagged `inaccurate` with NaN observables; with room to refine it converges."""
+    """A stiff point (gamma K_hat = 60: 128 steps needed) that its finest allowed resolution
+    (64 steps) solves but cannot resolve is flagged `inaccurate` with NaN observables, beside a
+    comfortable point that converges."""
     model = sw.NondimensionalSeries(weis_fogh=jnp.asarray([1.0, 1.0]),
-                                    reduced_stiffness=jnp.asarray([50.0, 0.5]),
-                                    loss=jnp.asarray([5.0, 0.0]))
+                                    reduced_stiffness=jnp.asarray([30.0, 0.5]),
+                                    loss=jnp.asarray([2.0, 0.0]))
     r = solver(sw.SolverConfig(max_substeps=4))(model)
     flagged = r.status == sw.Status.inaccurate
     assert bool(flagged[0]) and not bool(flagged[1])
     assert not bool(r.converged[0]) and np.isnan(r.efficiency[0]) and np.isnan(r.gain[0])
     assert bool(r.converged[1]) and np.isfinite(r.efficiency[1])
-    assert "accuracy" in sw.status_message(int(np.asarray(r.status._value)[0]))
+    assert int(r.steps[0]) == 64 and int(r.steps[1]) == 16
+    assert "accuracy" in status_message(int(np.asarray(r.status._value)[0]))

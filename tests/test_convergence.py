@@ -24,7 +24,9 @@ POINTS = sw.NondimensionalSeries(
 
 
 def _solve(steps):
-    return jax.jit(jax.vmap(lambda m: sw.solve_point(m, sw.SolverConfig(steps=steps))))(POINTS)
+    # Exactly `steps` (no per-point refinement): the study is of the fixed-step method.
+    config = sw.SolverConfig(steps=steps, max_substeps=1)
+    return jax.jit(jax.vmap(lambda m: sw.solve_point(m, config)))(POINTS)
 
 
 @pytest.fixture(scope="module")

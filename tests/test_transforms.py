@@ -243,7 +243,8 @@ def test_valid_edge_values_accepted():
 
 
 @pytest.mark.parametrize("field, value", [("steps", 2), ("max_iterations", 0), ("rtol", -1.0),
-                                          ("residual_tol", float("inf"))])
+                                          ("residual_tol", float("inf")), ("accuracy", 0.0),
+                                          ("max_substeps", 0), ("refinements", -1)])
 def test_invalid_solver_config_raises(field, value):
     with pytest.raises(ValueError, match=field):
         sw.SolverConfig(**{field: value})

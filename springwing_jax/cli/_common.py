@@ -64,7 +64,8 @@ LossOpt = Annotated[F, typer.Option(help="Structural loss factor gamma (-).")]
 FrequencyOpt = Annotated[F, typer.Option(help="Drive frequency (Hz).")]
 MotorAmplitudeOpt = Annotated[F, typer.Option(help="Motor amplitude (degrees).")]
 WeisFoghOpt = Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")]
-StepsOpt = Annotated[int, typer.Option(help="Dopri8 steps per half period.")]
+StepsOpt = Annotated[int, typer.Option(
+    help="Dopri8 steps per half period at the least; points that need it are re-solved finer.")]
 
 
 def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,

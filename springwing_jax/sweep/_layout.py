@@ -65,7 +65,7 @@ def data_compressors():
     floating-point results compress: on W3's grids the files are about 10% smaller than with
     zstd level 1 (compression ratio 1.37-1.38 against 1.22-1.24), and encoding is 2.5-2.7x,
     decoding 4.0-4.6x as fast, time the writer would otherwise take from the solver's two
-    cores (`python -m benchmarks.codecs`). Blosc runs single-threaded here: numcodecs starts
+    cores (`python -m benchmarks.studies.codecs`). Blosc runs single-threaded here: numcodecs starts
     its own threads only when called from the main thread, and the writer thread is not."""
     from zarr.codecs import BloscCodec
 

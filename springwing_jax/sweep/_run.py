@@ -83,7 +83,7 @@ class _stop_on_signals:
 
 # Chunks solved at once in process, each on a solver thread of its own. XLA:CPU splits every
 # step of a chunk's batch over the cores and waits at its end for the slowest part; a second
-# chunk computing beside it fills those waits (`python -m benchmarks.streams`).
+# chunk computing beside it fills those waits (`python -m benchmarks.studies.streams`).
 STREAMS = 2
 
 
@@ -302,7 +302,7 @@ def _run_stored(spec, out, todo, bar, log, lock, created, resume, overwrite, sch
         final = FinalZarr(store, out) if out.suffix == ".zarr" else None
         # In process, the chunk function is lowered before the writer thread starts and
         # compiled (loaded from the cache) while it starts: the two overlap instead of taking
-        # turns at Python's global lock (`python -m benchmarks.sweep_startup`).
+        # turns at Python's global lock (`python -m benchmarks.studies.sweep_startup`).
         compile_chunk = (_chunks.prepare(spec) if remaining and scheduler is None
                          and workers is None else None)
         try:
