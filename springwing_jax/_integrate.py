@@ -271,6 +271,12 @@ def _refined_scan(rates, t0, y0, length, res, tableau, save_nodes, accumulate):
             return jax.lax.scan(jax.checkpoint(body), carry, ks)[0]
         return jax.lax.cond(j * _SUBSTEP_BLOCK < sub_all, run, lambda carry: carry, carry), None
 
+    # Rematerialised at every level (outer step, block, substep): reverse mode then stores a
+    # carry per outer step, per block of one step and per substep of one block, not one per
+    # substep of the whole span (`max_substeps` of them per step, whether run or skipped).
+    block = jax.checkpoint(block)
+
+    @jax.checkpoint
     def outer(carry, x):
         z, acc = carry
         sd, cd = x

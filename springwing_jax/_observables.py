@@ -58,9 +58,14 @@ class PeriodObservables(eqx.Module):
 
     @property
     def error_estimate(self):
-        """Estimated relative error of the observables: the larger of `|energy_residual|` and
-        `|quadrature_residual|` (docs/model.md §5.10); NaN or inf where they are not finite."""
-        return jnp.maximum(jnp.abs(self.energy_residual), jnp.abs(self.quadrature_residual))
+        """Estimated relative error of the observables: the larger of the energy balance's and
+        the quadrature's residual, both relative to the rectified motor work `W_motor+`, the
+        scale of the power integrated (relative to the net work, as `energy_residual` is, a
+        nearly undamped wing's balance would measure the cancellation in its tiny net work,
+        not the integration's error; docs/model.md §5.10). NaN or inf where not finite."""
+        balance = (self.work_motor_net - self.work_aero - self.work_structural) / (
+            self.work_motor_positive)
+        return jnp.maximum(jnp.abs(balance), jnp.abs(self.quadrature_residual))
 
 
 def period_observables(ss, steps):

@@ -133,15 +133,16 @@ def _benign(ss):
 
 
 # The a priori resolution rule (docs/model.md §5.10): a step `h` (drive-phase units) may be at
-# most `_STEP_RATE / rate` for the point's fastest rate `max(gamma K, 2 c A, sqrt(K) / 2)`.
+# most `_STEP_RATE / rate` for the point's fastest rate `max(gamma K, 2 c A, 2 sqrt(K))`.
 _STEP_RATE = 1.5
 
 
 def _fastest_rate(osc, amplitude):
     """The point's fastest rate per unit drive phase: structural damping `gamma K`, the drag's
-    linearisation `2 c A` at the orbit's amplitude `A`, and the spring's `sqrt(K) / 2`."""
+    linearisation `2 c A` at the orbit's amplitude `A`, and twice the spring's `sqrt(K)` (an
+    oscillation must be resolved, not only kept stable)."""
     return jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
-                       jnp.sqrt(osc.stiffness) / 2)
+                       2 * jnp.sqrt(osc.stiffness))
 
 
 def _substeps_needed(osc, config, result, amplitude, substeps):
@@ -200,6 +201,9 @@ def _refine(model, config, osc, ss, result):
         want = jnp.where(ok, sub, _substeps_needed(osc, config, raw, amplitude_of(raw), sub))
         need = ~ok & (want > sub)
 
+        # Rematerialised in reverse mode: a `cond` keeps the residuals of both branches, so the
+        # refined solve's would be allocated (at `max_substeps`) even where it is skipped.
+        @jax.checkpoint
         def resolve():
             fine = solve_canonical_refined(osc, config, want, x, solve_drive=solve_drive)
             res = Refined(substeps=want, steps=config.steps, max_substeps=config.max_substeps)
