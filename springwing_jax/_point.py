@@ -150,7 +150,8 @@ def _substeps_needed(osc, config, result, amplitude, substeps):
     its estimate is finite, from the estimate (an error of order `h^6` or better, the
     rectified work's interpolant; twice that for safety); at least twice as many as now."""
     step = np.pi / config.steps
-    by_rate = jnp.ceil(step * _fastest_rate(osc, amplitude) / _STEP_RATE)
+    # a quarter more than the rule asks: the amplitude is only estimated before the solve
+    by_rate = jnp.ceil(1.25 * step * _fastest_rate(osc, amplitude) / _STEP_RATE)
     est = result.error_estimate
     now = substeps.astype(est.dtype)
     ratio = jnp.where(jnp.isfinite(est), est / config.accuracy, 1.0)

@@ -49,6 +49,13 @@ def solved(kind, which):
     return pts, model, jax.tree.map(np.asarray, solver()(model))
 
 
+def balance(r):
+    """The energy balance (M10) of the reported works, relative to the rectified motor work:
+    the scale of the power integrated (relative to the net work, `energy_residual`, it would
+    measure the cancellation in a nearly free wing's tiny net work)."""
+    return np.abs(r.work_motor_net - r.work_aero - r.work_structural) / r.work_motor_positive
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_corner_grid_converges(kind):
     """The 144 points of the corner grid, 104 of which failed or were wrong at a fixed 16 steps,
@@ -57,7 +64,7 @@ def test_corner_grid_converges(kind):
     pts, _, r = solved(kind, "grid")
     assert r.converged.all(), pts[~r.converged]
     assert (r.error_estimate <= CONFIG.accuracy).all()
-    assert (np.abs(r.energy_residual) <= CONFIG.accuracy).all()
+    assert (balance(r) <= CONFIG.accuracy).all()
     assert (r.steps % CONFIG.steps == 0).all() and (r.steps >= CONFIG.steps).all()
     drag_stiff = pts[:, 0] == 0.05
     assert (r.steps[drag_stiff] > CONFIG.steps).all()
@@ -69,13 +76,13 @@ def test_corner_grid_converges(kind):
 @pytest.mark.parametrize("kind", KINDS)
 def test_domain_property(kind):
     """Random points of the whole domain (its 8 corners among them): every converged point has
-    its error estimate and energy residual within the accuracy and finite observables; every
+    its error estimate and energy balance within the accuracy and finite observables; every
     other point is flagged with a status and NaN observables. (At most the extreme-stiffness
     corner may be flagged.)"""
     pts, _, r = solved(kind, "domain")
     ok = r.converged
     assert (r.error_estimate[ok] <= CONFIG.accuracy).all()
-    assert (np.abs(r.energy_residual[ok]) <= CONFIG.accuracy).all()
+    assert (balance(r)[ok] <= CONFIG.accuracy).all()
     assert np.isfinite(r.efficiency[ok]).all() and np.isfinite(r.phase[ok]).all()
     codes = np.asarray(r.status._value)
     assert np.isnan(r.efficiency[~ok]).all() and (codes[~ok] != codes[ok][0]).all()
