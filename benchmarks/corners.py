@@ -123,7 +123,7 @@ def domain(n):
         est = np.asarray(floor.error_estimate)
         sel = ok & np.asarray(floor.converged) & (true > 1e-10)
         ratio = true[sel] / np.maximum(est[sel], 1e-300)
-        statuses = np.asarray(on.status)
+        statuses = np.asarray(on.status._value)
         out[cls.__name__] = dict(
             points=n,
             converged=int(np.sum(on.converged)),
@@ -151,7 +151,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.points <= 0 or args.rounds <= 0:
         parser.error("--points and --rounds must be positive")
-    result = dict(corner_grid=corners(args.rounds), domain=domain(args.points))
+    grid = corners(args.rounds)
+    print(json.dumps(dict(corner_grid=grid), indent=1), flush=True)
+    result = dict(corner_grid=grid, domain=domain(args.points))
     text = json.dumps(result, indent=1)
     print(text)
     if args.out:

@@ -128,7 +128,8 @@ class MinimumGradient(eqx.Module):
     gradient_norm: Float[Array, "*batch"] = observable("1", "|grad eta| there")
     efficiency: Float[Array, "*batch"] = observable("1", "dynamic efficiency there")
     error_estimate: Float[Array, "*batch"] = observable(
-        "1", "estimated relative error of the solve at the minimum-gradient point (PointResult.error_estimate)")
+        "1", "estimated relative error of the solve at the minimum-gradient point "
+        "(PointResult.error_estimate)")
     converged: Bool[Array, "*batch"] = observable(
         "1", "minimum bracketed and solves converged", dtype=np.bool_)
 

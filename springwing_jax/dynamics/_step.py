@@ -245,11 +245,11 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     of its slowest point under the adaptive controller. Not `diffrax.diffeqsolve` with
     `ConstantStepSize` (what `transient` does at fixed steps, the same method): its per-step
     overhead dominates a system this small, 9.4 us per point per step against 84 ns on the scan
-    (112x, 64 points, same process; `python -m benchmarks.studies.step_cost --baseline`). The drag is
-    only C^1 at velocity reversals, so the error falls irregularly (order 3-4). Measured against
-    the adaptive rtol-1e-10 transient on 60 series points (`N` 1..10, `K_hat` 0.8..2, `gamma`
-    0..0.3, 40 periods, 20% step; `python -m benchmarks.studies.step_cost --accuracy`), largest
-    relative error of a per-period amplitude: 4.5e-6 (32 steps), 6.8e-7 (64), 2.0e-7 (96),
+    (112x, 64 points, same process; `python -m benchmarks.studies.step_cost --baseline`). The
+    drag is only C^1 at velocity reversals, so the error falls irregularly (order 3-4). Measured
+    against the adaptive rtol-1e-10 transient on 60 series points (`N` 1..10, `K_hat` 0.8..2,
+    `gamma` 0..0.3, 40 periods, 20% step; `python -m benchmarks.studies.step_cost --accuracy`),
+    largest relative error of a per-period amplitude: 4.5e-6 (32 steps), 6.8e-7 (64), 2.0e-7 (96),
     7.2e-8 (128), 2.3e-8 (192), 1.2e-8 (256), the same within 1.5x on 64 parallel points;
     `rise_periods_63` / `_90` agreed at every point for all of these; `transient_energy` (a
     small difference of works) to 2.3e-3 (64) and 4.1e-5 (256) relative (parallel: 1.2e-2 and

@@ -60,8 +60,9 @@ SUFFIXES = (".zarr", ".nc")
 FINAL_BLOCK = 2**18  # elements per block of the final arrays (2 MiB of float64)
 # Every block costs the writer thread a write and a read-back of each variable's file, in the
 # same process and on the same 2 cores as the solve: with 256 KiB blocks the final store took
-# about 28% of a 1e6-point sweep's rate, with 2 MiB about 5% (`python -m benchmarks.studies.sweep_writes`,
-# measured when each block was also fsynced as it was written, and went through zarr).
+# about 28% of a 1e6-point sweep's rate, with 2 MiB about 5%
+# (`python -m benchmarks.studies.sweep_writes`, measured when each block was also fsynced as it
+# was written, and went through zarr).
 
 
 class StoreError(ValueError):
