@@ -167,7 +167,7 @@ def _point_model(p):
 
 
 # Diagnostics that are ~1e-13 by construction are compared absolutely, not relatively.
-NEAR_ZERO = {"energy_residual": 1e-14, "residual": 1e-14}
+NEAR_ZERO = {"energy_residual": 1e-14, "residual": 1e-14, "error_estimate": 1e-14}
 
 
 @pytest.mark.parametrize("index", [
