@@ -15,7 +15,7 @@ from ._canonical import ANGLE, STATE_SIZE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK
 from ._floquet import jacobian_of, variations_start, with_variations
 from ._flow import first_harmonic, half_period, tableau
 from ._integrate import Refined, integrate, steps_of
-from ._rectified import hermite_net_work, rectified_motor_work, substep_works
+from ._rectified import rectified_and_net_work, substep_works
 
 # The states whose nodes the observables pass keeps: the angle and velocity, all that the
 # rectified work needs. Stacking the other nodes is memory traffic for nothing (W2R in
@@ -94,8 +94,7 @@ def period_observables(ss, steps):
     else:
         y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0,
                               float(np.pi), steps, tableau(), save_nodes=_SAVED_NODES)
-        positive = rectified_motor_work(osc, ss.phase_start, nodes)
-        net_hermite = hermite_net_work(osc, ss.phase_start, nodes)
+        positive, net_hermite = rectified_and_net_work(osc, ss.phase_start, nodes)
     alpha, beta = first_harmonic(y1)
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),

@@ -151,42 +151,45 @@ def _sum_rows(total):
     return out
 
 
-@jax.custom_jvp
 def rectified_motor_work(osc, tau0, nodes):
-    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`.
+    """`integral max(P, 0) dtau` over the half period, piecewise between the roots of `P`
+    (`rectified_and_net_work`'s first value)."""
+    return rectified_and_net_work(osc, tau0, nodes)[0]
+
+
+@jax.custom_jvp
+def rectified_and_net_work(osc, tau0, nodes):
+    """`(integral max(P, 0), integral P)` over the half period, piecewise between the roots of
+    `P`, in one pass over the same pieces and Gauss nodes.
 
     Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
     interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
     quadrature evaluate no sines, and the 3 x 4 quadrature nodes are unrolled so that no temporary
     is larger than one value per interval.
+
+    The second value is the NET motor work by this quadrature (the quintic Hermite interpolant of
+    the nodes). The integrator carries the same integral as a state, to the order of the
+    Runge-Kutta method, so the difference of the two measures the interpolant's error, the
+    rectified work's own (`docs/model.md` §5.10): a part of `error_estimate`. It is not
+    differentiated (an estimate: its tangent is zero).
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(osc, tau0, nodes)
-    return _piecewise_work(params, at_nodes, h, rectify=True)
+    return _piecewise_works(params, at_nodes, h)
 
 
-def _piecewise_work(params, at_nodes, h, rectify):
-    """`integral max(P, 0)` (`rectify`) or `integral P` over the intervals of `params`, on the
-    same pieces and Gauss nodes."""
+def _piecewise_works(params, at_nodes, h):
+    """`(integral max(P, 0), integral P)` over the intervals of `params`, on the same pieces and
+    Gauss nodes (one evaluation of the power per node for both)."""
     lo, hi = _split_points(params, at_nodes, h)
     total = jnp.zeros_like(lo)
+    net = jnp.zeros_like(lo)
     for s, w in _gauss_nodes(lo, hi, h):
         f1, f2 = _factors(params, s)
-        total = total + w * (jnp.maximum(f1 * f2, 0.0) if rectify else f1 * f2)
-    return _sum_rows(total)
-
-
-def hermite_net_work(osc, tau0, nodes):
-    """The NET motor work `integral P dtau` over the half period by the rectified work's own
-    quadrature (the quintic Hermite interpolant of the nodes, the same pieces and Gauss nodes).
-
-    The integrator carries the same integral as a state, to the order of the Runge-Kutta method,
-    so the difference of the two measures the interpolant's error, the rectified work's own
-    (`docs/model.md` §5.10): a part of `error_estimate`. Not differentiated (an estimate).
-    """
-    h = np.pi / (nodes[ANGLE].shape[0] - 1)
-    params, at_nodes = _interval_parameters(*jax.lax.stop_gradient((osc, tau0, nodes)))
-    return _piecewise_work(params, at_nodes, h, rectify=False)
+        power = f1 * f2
+        total = total + w * jnp.maximum(power, 0.0)
+        net = net + w * power
+    return _sum_rows(total), _sum_rows(net)
 
 
 def substep_works(osc, phase, y_start, y_end, h):
@@ -194,7 +197,8 @@ def substep_works(osc, phase, y_start, y_end, h):
     phase `phase = (sin, cos)` to `y_end`, `h` long, on the step's quintic Hermite interpolant:
     the rectified work and its check accumulated step by step at a refined resolution
     (`_integrate.Refined`), where the nodes are not stored. Differentiated by plain autodiff
-    (the integrand vanishes at the moving split points, so they add no boundary term)."""
+    (the integrand vanishes at the moving split points, so they add no boundary term); the
+    net work, an estimate, not at all."""
     sin0, cos0 = phase
     sh, ch = jnp.sin(h), jnp.cos(h)
     sin_n = jnp.stack([sin0, sin0 * ch + cos0 * sh])
@@ -202,13 +206,11 @@ def substep_works(osc, phase, y_start, y_end, h):
     p = jnp.stack([y_start[ANGLE], y_end[ANGLE]])
     v = jnp.stack([y_start[VELOCITY], y_end[VELOCITY]])
     params, at_nodes = _parameters_at(osc, sin_n, cos_n, p, v, h)
-    rectified = _piecewise_work(params, at_nodes, h, rectify=True)
-    net = _piecewise_work(jax.lax.stop_gradient(params), jax.lax.stop_gradient(at_nodes),
-                          jax.lax.stop_gradient(h), rectify=False)
-    return rectified, net
+    rectified, net = _piecewise_works(params, at_nodes, h)
+    return rectified, jax.lax.stop_gradient(net)
 
 
-@rectified_motor_work.defjvp
+@rectified_and_net_work.defjvp
 def _rectified_jvp(primals, tangents):
     """`d W+ = integral over {P > 0} of dP` (Leibniz: `max(P, 0)` vanishes at the moving split
     points, so they add no boundary term), as `sum_k S_k d theta_k` over the per-interval
@@ -219,9 +221,10 @@ def _rectified_jvp(primals, tangents):
     mode) and with no reduction inside a loop. `S` is a `lax.scan` over the quadrature nodes,
     which keeps the twice-differentiated program (Hessians) small; its nodes move with the split
     points, whose derivatives give the second derivative's boundary terms. The primal is
-    `rectified_motor_work` itself, so a second derivative applies this rule again.
+    `rectified_and_net_work` itself, so a second derivative applies this rule again. The net
+    work's tangent is zero (an estimate).
     """
-    out = rectified_motor_work(*primals)
+    out = rectified_and_net_work(*primals)
     h = np.pi / (primals[2][ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(*primals)
     _, dparams = jax.jvp(lambda *a: _interval_parameters(*a)[0], primals, tangents)
@@ -256,4 +259,4 @@ def _rectified_jvp(primals, tangents):
     sums, _ = jax.lax.scan(node, zeros, xs)
     sens = jax.tree.unflatten(treedef, _unpack(sums, len(leaves)))
     rows = sum(jax.tree.leaves(jax.tree.map(jnp.multiply, sens, dparams)))
-    return out, _sum_rows(rows)
+    return out, (_sum_rows(rows), jnp.zeros_like(out[1]))
