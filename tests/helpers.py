@@ -123,15 +123,22 @@ def _rectified(t, power, dt):
 
 BATCH = 256
 
+FLOOR = sw.SolverConfig(refinements=0)
+"""The engine at its floor resolution alone (no re-solve at a finer one), for the tests of the
+physics at comfortable points: there the default configuration gives bitwise the same values and
+gradients (`test_accuracy.py::test_default_equals_the_floor_where_no_point_is_refined`), and this
+one does not compile the refined solve (a program two to four times the size of the rest)."""
+
 _solve_batched = jax.jit(jax.vmap(sw.solve_point, in_axes=(0, None)))
 
 
 def solve_batch(model, config=None):
-    """`vmap(solve_point)` over a model whose fields are 1-D arrays of one length `n <= BATCH`.
+    """`vmap(solve_point)` over a model whose fields are 1-D arrays of one length `n <= BATCH`, with
+    `config` (default `FLOOR`: the tests that use it are of comfortable points).
 
     **Returns:** the `PointResult` with leaves of length `n`, as numpy arrays.
     """
-    config = sw.SolverConfig() if config is None else config
+    config = FLOOR if config is None else config
     leaves = [np.asarray(x, dtype=np.float64) for x in jax.tree.leaves(model)]
     n = leaves[0].shape[0]
     if not all(x.shape == (n,) for x in leaves) or n > BATCH:

@@ -89,7 +89,8 @@ def test_domain_property(kind):
     assert ok.mean() >= 0.97, pts[~ok]
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", [
+    "series", pytest.param("parallel", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("which", [
     "grid", pytest.param("domain", marks=pytest.mark.slow)])
 def test_against_a_fine_fixed_resolution(kind, which):
@@ -125,3 +126,68 @@ def test_inaccurate_is_flagged():
     assert bool(r.converged[1]) and np.isfinite(r.efficiency[1])
     assert int(r.steps[0]) == 64 and int(r.steps[1]) == 16
     assert "accuracy" in status_message(int(np.asarray(r.status._value)[0]))
+
+
+# Comfortable points (the paper's region and its neighbourhood), where no point is refined.
+COMFORTABLE = np.array(list(itertools.product([1.0, 3.6, 30.0], [0.5, 1.2, 3.0], [0.0, 0.3])))
+
+
+@functools.cache
+def _floor_and_default():
+    """`(values, d eta / d K_hat)` of the comfortable points by the default configuration and
+    by the floor resolution alone (`refinements = 0`), one program each."""
+    def run(config):
+        def one(n, k, g):
+            m = sw.NondimensionalSeries(weis_fogh=n, reduced_stiffness=k, loss=g)
+            grad = jax.grad(lambda kk: sw.solve_point(
+                eqx_at(m, kk), config).efficiency)(k)
+            return sw.solve_point(m, config), grad
+        cols = [jnp.asarray(COMFORTABLE[:, i]) for i in range(3)]
+        return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(*cols))
+    return run(CONFIG), run(sw.SolverConfig(refinements=0))
+
+
+def eqx_at(m, k):
+    return sw.NondimensionalSeries(weis_fogh=m.weis_fogh, reduced_stiffness=k, loss=m.loss)
+
+
+@pytest.mark.slow  # the default's reverse-mode program, a minute and a half to compile
+def test_default_equals_the_floor_where_no_point_is_refined():
+    """Where no point needs a finer resolution, the default engine's values and gradients are
+    bitwise those of the floor resolution alone: what lets the tests of the physics at such
+    points use `refinements = 0` (`tests/helpers.py`, `FLOOR`) and skip compiling the refined
+    solve."""
+    (default, d_default), (floor, d_floor) = _floor_and_default()
+    assert np.all(default.steps == CONFIG.steps) and np.all(default.converged)
+    for name in ("wing_amplitude", "phase", "gain", "efficiency", "work_motor_positive",
+                 "floquet_modulus", "error_estimate", "residual", "iterations", "converged"):
+        np.testing.assert_array_equal(getattr(default, name), getattr(floor, name), err_msg=name)
+    np.testing.assert_array_equal(d_default, d_floor)
+    assert np.all(np.isfinite(d_default))
+
+
+@functools.cache
+def _refined_gradient():
+    """`d eta / d K_hat` by `jax.grad` at re-solved points, and the efficiency at `K_hat (1 +- h)`
+    for central differences, in one program."""
+    pts = np.array([[0.05, 0.5, 0.0], [0.2, 10.0, 2.0], [100.0, 50.0, 0.5]])
+    h = 1e-5
+
+    def one(n, k, g):
+        eta = lambda kk: sw.solve_point(  # noqa: E731
+            sw.NondimensionalSeries(weis_fogh=n, reduced_stiffness=kk, loss=g), CONFIG)
+        r = eta(k)
+        grad = jax.grad(lambda kk: eta(kk).efficiency)(k)
+        return r.steps, grad, eta(k * (1 + h)).efficiency, eta(k * (1 - h)).efficiency
+    cols = [jnp.asarray(pts[:, i]) for i in range(3)]
+    steps, grad, up, down = jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(*cols))
+    return pts, steps, grad, (up - down) / (2 * h * pts[:, 1])
+
+
+@pytest.mark.slow  # the refined solve's reverse-mode program: a minute to compile
+def test_gradient_at_re_solved_points_against_central_differences():
+    """At points the floor resolution cannot resolve (N = 0.05; gamma K_hat = 20; K_hat = 50),
+    `jax.grad` through the refined solve agrees with central differences of the same engine."""
+    pts, steps, grad, fd = _refined_gradient()
+    assert np.all(steps > CONFIG.steps), steps
+    np.testing.assert_allclose(grad, fd, rtol=2e-5)

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import solve_batch
+from helpers import FLOOR, solve_batch
 from scipy.integrate import solve_ivp
 
 import springwing_jax as sw
@@ -118,7 +118,7 @@ def test_an_orbit_that_is_not_attracting_is_flagged(monkeypatch):
         with monkeypatch.context() as patch:
             patch.setattr(_point, "floquet_modulus", lambda jac: jnp.full(
                 jac.shape[:-2], forced, dtype=jac.dtype))
-            return sw.solve_point(m)
+            return sw.solve_point(m, FLOOR)
 
     for forced in (1.0, np.nan):
         r = solve(model, jnp.asarray(forced))

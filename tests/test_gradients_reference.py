@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import batched, solve_batch
+from helpers import FLOOR, batched, solve_batch
 from reference import GROUPS, load, model_class
 
 import springwing_jax as sw
@@ -63,7 +63,7 @@ def _derivatives_fn(kind):
     outs = _outputs(kind)
 
     def values(model):
-        r = sw.solve_point(model)
+        r = sw.solve_point(model, FLOOR)
         return jnp.stack([getattr(r, o) for o in outs])
 
     def derivatives(model):
@@ -87,7 +87,7 @@ def _derivatives_fn(kind):
 
 # `jax.grad` of the Floquet modulus, a program of its own: in `_derivatives_fn` it was about half
 # of that program's compile, so it is checked in the slow tier.
-_floquet_gradient = jax.jit(jax.vmap(jax.grad(lambda m: sw.solve_point(m).floquet_modulus)))
+_floquet_gradient = jax.jit(jax.vmap(jax.grad(lambda m: sw.solve_point(m, FLOOR).floquet_modulus)))
 
 
 # The non-dimensional series kind runs in the default (fast) tier; every other kind compiles a

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_served_by_its_export, cli_flags
+from helpers import FLOOR, assert_served_by_its_export, cli_flags
 from reference import load
 
 import springwing_jax as sw
@@ -36,7 +36,7 @@ def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
     a = _reference("nondimensional", "series", objective)
     ref, p = a["reference"], a["params"]
     opt = optimal_stiffness_jit(sw.NondimensionalSeries(p["weis_fogh"], 1.0, p["loss"]),
-                                objective)
+                                objective, FLOOR)
     assert bool(opt.converged)
     assert float(opt.reduced_stiffness) == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
     assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
@@ -76,8 +76,8 @@ def test_dimensional_optimal_stiffness_against_scipy_maximiser(capsys, monkeypat
 @jax.jit
 def _gradient_and_hvp(n, k, g):
     """`grad eta` over (N, K_hat) and its K_hat derivative `H e_K`, in one compiled function."""
-    return jax.jvp(lambda kk: efficiency_gradient(sw.NondimensionalSeries(n, kk, g)), (k,),
-                   (jnp.ones_like(k),))
+    return jax.jvp(lambda kk: efficiency_gradient(sw.NondimensionalSeries(n, kk, g), FLOOR),
+                   (k,), (jnp.ones_like(k),))
 
 
 @pytest.mark.slow  # compiles exact second derivatives: a minute or two

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import batched, random_dimensional, slow_except
+from helpers import FLOOR, batched, random_dimensional, slow_except
 
 import springwing_jax as sw
 from springwing_jax import _rectified
@@ -33,7 +33,7 @@ MODELS = {
 
 def _efficiency(model):
     # A new function per call: the Newton count is read when the solve is traced.
-    return jax.jit(jax.vmap(lambda m: sw.solve_point(m)))(model)
+    return jax.jit(jax.vmap(lambda m: sw.solve_point(m, FLOOR)))(model)
 
 
 # The sweeps' kind in the default tier, the other kinds in the slow one (each compiles two solves

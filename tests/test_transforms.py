@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import batched, random_dimensional, solve_batch, tree_allclose
+from helpers import FLOOR, batched, random_dimensional, solve_batch, tree_allclose
 
 import springwing_jax as sw
 
@@ -40,7 +40,9 @@ def _python_floats(fields, i):
 
 def test_vmap_equals_loop():
     """`vmap(solve_point)` over 100 points equals a Python loop of `solve_point_jit` on models
-    of Python floats (one compilation for the loop: `test_jit_does_not_recompile_for_new_values`).
+    of Python floats (one compilation for the loop: `test_jit_does_not_recompile_for_new_values`),
+    both at the floor resolution (`FLOOR`; a few of these random points are re-solved finer by
+    the default configuration, which the loop and the batch would both do).
 
     To round-off: batched and unbatched code are fused differently by XLA, so they agree to
     ~1e-15, not bitwise. (`energy_residual` is a difference of works and so carries their
@@ -50,7 +52,7 @@ def test_vmap_equals_loop():
     batch = solve_batch(batched(sw.SeriesSpringWing, **fields))
     assert np.all(batch.converged)
     for i in range(100):
-        single = sw.solve_point_jit(_python_floats(fields, i))
+        single = sw.solve_point_jit(_python_floats(fields, i), FLOOR)
         expected = jax.tree.map(lambda x: x[i], batch)
         assert tree_allclose(single, expected, rtol=1e-12), f"point {i}"
 
@@ -59,16 +61,16 @@ def test_jit_does_not_recompile_for_new_values():
     """A new model of Python floats (or of Python ints) reuses `solve_point_jit`'s compiled
     program: `filter_jit` alone would hold its numbers static and compile once per value."""
     fields = _random_series(5, seed=2)
-    sw.solve_point_jit(_python_floats(fields, 0))
+    sw.solve_point_jit(_python_floats(fields, 0), FLOOR)
     traces = len(_TRACES)
     gains = []
     for i in range(1, 5):
-        r = sw.solve_point_jit(_python_floats(fields, i))
+        r = sw.solve_point_jit(_python_floats(fields, i), FLOOR)
         assert bool(r.converged)
         gains.append(float(r.gain))
     whole = sw.SeriesSpringWing(inertia=1, stiffness=40, drag=1, loss=0, motor_amplitude=1,
                                 frequency=1)
-    assert bool(sw.solve_point_jit(whole).converged)
+    assert bool(sw.solve_point_jit(whole, FLOOR).converged)
     assert len(_TRACES) == traces
     assert len(set(gains)) == 4  # each call solved its own point
 
@@ -83,7 +85,8 @@ def test_compiler_options_change_no_bit():
     fields = _random_series(BATCH, seed=7)
     model = batched(sw.SeriesSpringWing, **fields)
     plain = solve_batch(model)  # the session's default-compiled batch solve
-    tuned = jax.jit(jax.vmap(sw.solve_point), compiler_options=sw.compiler_options())(model)
+    tuned = jax.jit(jax.vmap(lambda m: sw.solve_point(m, FLOOR)),
+                    compiler_options=sw.compiler_options())(model)
     assert np.all(plain.converged)
     leaves, tuned_leaves = jax.tree.leaves(plain), jax.tree.leaves(tuned)
     assert len(leaves) == len(tuned_leaves) > 10
