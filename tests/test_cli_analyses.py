@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_served_by_its_export, cli, cli_flags, cli_json
+from helpers import FLOOR, assert_served_by_its_export, cli, cli_flags, cli_json
 from reference import load
 
 import springwing_jax as sw
@@ -111,6 +111,10 @@ def test_optimise_cli_nondimensional_against_scipy(capsys):
 # ----------------------------------------------------------------------------- sweep analyses
 
 
+# The sweep analyses' tests are of comfortable points: at the floor resolution alone (`FLOOR`).
+FLOOR_SOLVER = dict(refinements=0)
+
+
 def _sweep(data, **kw):
     from springwing_jax.sweep import parse_sweep, run_sweep
 
@@ -122,7 +126,8 @@ def test_sweep_resonance_against_scipy():
     a = _analysis("resonance", params=_analysis("resonance")["params"])
     p = dict(a["params"])
     p["motor_amplitude"] = [math.degrees(p["motor_amplitude"]), 45.0]
-    ds = _sweep(dict(model="series", form="dimensional", analysis="resonance", grid=p))
+    ds = _sweep(dict(model="series", form="dimensional", analysis="resonance", grid=p,
+                     solver=FLOOR_SOLVER))
     ref = a["reference"]
     first = ds.isel(motor_amplitude=0)
     assert float(first["peak_gain"]) == pytest.approx(ref["peak_gain"], rel=GAIN_RTOL)
@@ -142,7 +147,7 @@ def test_sweep_optimal_against_scipy(objective):
     a = _analysis("optimal", form="nondimensional", kind="series", objective=objective)
     ref = a["reference"]
     ds = _sweep(dict(model="series", form="nondimensional", analysis=f"optimal_{objective}",
-                     grid=dict(weis_fogh=[3.0], loss=[0.1])))
+                     grid=dict(weis_fogh=[3.0], loss=[0.1]), solver=FLOOR_SOLVER))
     point = ds.isel(weis_fogh=0, loss=0)
     assert float(point["reduced_stiffness"]) == pytest.approx(ref["stiffness"],
                                                               rel=LOCATION_RTOL)
@@ -154,7 +159,8 @@ def test_sweep_optimal_against_scipy(objective):
 def test_python_optimal_parallel_against_scipy():
     a = _analysis("optimal", form="nondimensional", kind="parallel", objective="efficiency")
     ref = a["reference"]
-    opt = sw.optimal_stiffness_jit(sw.NondimensionalParallel(3.0, 1.0, 0.1), "efficiency")
+    opt = sw.optimal_stiffness_jit(sw.NondimensionalParallel(3.0, 1.0, 0.1), "efficiency",
+                                   FLOOR)
     assert bool(opt.converged)
     assert float(opt.reduced_stiffness) == pytest.approx(ref["stiffness"], rel=LOCATION_RTOL)
     assert float(opt.efficiency) == pytest.approx(ref["efficiency"], rel=EFFICIENCY_RTOL)
@@ -168,12 +174,12 @@ def test_sweep_minimum_gradient_is_a_true_minimum():
     derivatives only, so the Hessian search is compiled once in the whole suite; and the norm it
     reports is the norm of the exact gradient there."""
     ds = _sweep(dict(model="series", form="nondimensional", analysis="minimum_gradient",
-                     grid=dict(weis_fogh=[3.0], loss=[0.2])))
+                     grid=dict(weis_fogh=[3.0], loss=[0.2]), solver=FLOOR_SOLVER))
     point = ds.isel(weis_fogh=0, loss=0)
     assert bool(point["converged"])
     k = float(point["reduced_stiffness"])
     grad = jax.jit(jax.vmap(
-        lambda kk: sw.efficiency_gradient(sw.NondimensionalSeries(3.0, kk, 0.2))))
+        lambda kk: sw.efficiency_gradient(sw.NondimensionalSeries(3.0, kk, 0.2), FLOOR)))
     near = np.array([0.99 * k, k, 1.01 * k])
     scan = k * np.linspace(0.9, 1.1, 41)
     norms = np.linalg.norm(np.asarray(grad(jnp.asarray(np.concatenate([near, scan])))), axis=1)

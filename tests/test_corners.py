@@ -67,7 +67,8 @@ def case(request):
     form, kind = request.param
     points = _points(form, kind)
     fields = {k: np.array([p["params"][k] for p in points]) for k in points[0]["params"]}
-    return form, kind, points, solve_batch(batched(model_class(form, kind), **fields))
+    return form, kind, points, solve_batch(batched(model_class(form, kind), **fields),
+                                           sw.SolverConfig())
 
 
 def _ref(points, key):

@@ -391,6 +391,10 @@ MALFORMED = [
      ["solver.tolerance", "unknown key"]),
     ("solver-steps-too-few", sweep_toml(solver=["steps = 2"]), ["solver.steps", ">= 4"]),
     ("solver-negative-rtol", sweep_toml(solver=["rtol = -1e-9"]), ["solver.rtol", "positive"]),
+    ("solver-negative-refinements", sweep_toml(solver=["refinements = -1"]),
+     ["solver.refinements", "non-negative integer"]),
+    ("solver-zero-max-substeps", sweep_toml(solver=["max_substeps = 0"]),
+     ["solver.max_substeps", "positive integer"]),
     ("zero-chunk-size", sweep_toml(output=["chunk_size = 0"]),
      ["output.chunk_size", "positive integer"]),
     ("float-chunk-size", sweep_toml(output=["chunk_size = 16.5"]),
@@ -694,3 +698,15 @@ def test_zarr_output_where_no_point_converges(tmp_path):
     ds = run_sweep(spec, tmp_path / "none.zarr", progress=False)
     assert not bool(ds.converged.any()) and bool(ds.efficiency.isnull().all())
     assert_same_results(ds, run_sweep(spec, progress=False))
+
+
+def test_solver_refinements_zero_is_the_floor_alone():
+    """`[solver] refinements = 0` (the floor resolution, no re-solve) is a valid sweep setting,
+    handed to `SolverConfig` as it is."""
+    from springwing_jax.sweep import parse_sweep
+
+    spec = parse_sweep(dict(model="series", form="nondimensional",
+                            grid=dict(weis_fogh=[3.0], reduced_stiffness=1.0, loss=0.1),
+                            solver=dict(refinements=0)))
+    assert spec.solver == {"refinements": 0}
+    assert sw.SolverConfig(**spec.solver).refinements == 0

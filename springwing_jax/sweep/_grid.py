@@ -164,6 +164,9 @@ def _check_values(key, arr):
         raise SweepError(f"grid.{key}: values must be {what}, got {float(arr[bad][0])!r}")
 
 
+_MAY_BE_ZERO = ("refinements",)
+
+
 def _settings(table, name, allowed):
     if not isinstance(table, dict):
         raise SweepError(f"{name}: expected a table")
@@ -173,8 +176,12 @@ def _settings(table, name, allowed):
             raise SweepError(f"{name}.{key}: unknown key (allowed: {', '.join(allowed)})")
         kind = allowed[key]
         if kind is int:
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise SweepError(f"{name}.{key}: expected a positive integer, got {value!r}")
+            # `refinements = 0` is the floor resolution alone (`SolverConfig`); every other
+            # integer setting counts something that must be at least one.
+            least = 0 if key in _MAY_BE_ZERO else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                what = "non-negative" if least == 0 else "positive"
+                raise SweepError(f"{name}.{key}: expected a {what} integer, got {value!r}")
         else:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                 0 < value < math.inf
