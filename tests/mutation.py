@@ -211,7 +211,7 @@ def run_mutant(mutant, cache_dir, keep=False):
         # importable from the checkout after the copy.
         env["PYTHONPATH"] += os.pathsep + str(ROOT)
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:xdist", "-p",
-               "no:cacheprovider", "-p", "tests.mutation", "-o", "addopts=", "--rootdir",
+               "no:cacheprovider", "-p", "tests.mutation", "-o", "addopts=", "--slow", "--rootdir",
                str(ROOT), "-c", str(ROOT / "pyproject.toml"), *(str(ROOT / t) for t in FAST)]
         t0 = time.time()
         proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
