@@ -138,17 +138,13 @@ def _floor_and_default():
     by the floor resolution alone (`refinements = 0`), one program each."""
     def run(config):
         def one(n, k, g):
-            m = sw.NondimensionalSeries(weis_fogh=n, reduced_stiffness=k, loss=g)
-            grad = jax.grad(lambda kk: sw.solve_point(
-                eqx_at(m, kk), config).efficiency)(k)
-            return sw.solve_point(m, config), grad
+            def at(kk):
+                return sw.NondimensionalSeries(weis_fogh=n, reduced_stiffness=kk, loss=g)
+            grad = jax.grad(lambda kk: sw.solve_point(at(kk), config).efficiency)(k)
+            return sw.solve_point(at(k), config), grad
         cols = [jnp.asarray(COMFORTABLE[:, i]) for i in range(3)]
         return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(*cols))
     return run(CONFIG), run(sw.SolverConfig(refinements=0))
-
-
-def eqx_at(m, k):
-    return sw.NondimensionalSeries(weis_fogh=m.weis_fogh, reduced_stiffness=k, loss=m.loss)
 
 
 @pytest.mark.slow  # the default's reverse-mode program, a minute and a half to compile
