@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import batched, solve_batch
 
 import springwing_jax as sw
 from springwing_jax._steady import status_message
@@ -187,3 +188,19 @@ def test_gradient_at_re_solved_points_against_central_differences():
     pts, steps, grad, fd = _refined_gradient()
     assert np.all(steps > CONFIG.steps), steps
     np.testing.assert_allclose(grad, fd, rtol=2e-5)
+
+
+def test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution():
+    """At 8 steps per half period (refinement off), where the efficiency is 3e-8 to 3e-7 wrong,
+    the error estimate predicts that error within a factor of 3 at four points near the paper's
+    systems (the rectified work's interpolant dominates there: the energy balance alone is a
+    hundred times smaller, so an estimate without the quadrature residual would miss it)."""
+    n, k, g = np.array([1.0, 3.6, 10.0, 3.6]), np.array([1.2, 1.2, 3.0, 0.5]), np.array(
+        [0.1, 0.0, 0.3, 0.2])
+    model = batched(sw.NondimensionalSeries, weis_fogh=n, reduced_stiffness=k, loss=g)
+    coarse = solve_batch(model, sw.SolverConfig(steps=8, refinements=0))
+    fine = solve_batch(model, sw.SolverConfig(steps=256, refinements=0))
+    error = np.abs(coarse.efficiency - fine.efficiency) / fine.efficiency
+    assert np.all(error > 1e-8), error  # an error the comparison resolves
+    assert np.all(error <= 3 * coarse.error_estimate), (error, coarse.error_estimate)
+    assert np.all(coarse.error_estimate <= 3 * error), (error, coarse.error_estimate)
