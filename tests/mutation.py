@@ -55,7 +55,8 @@ FAST = [
     "[dimensional-series]",
     "tests/test_step_rise.py::test_rise_periods_where_the_threshold_decides_the_count",
     "tests/test_accuracy.py::test_inaccurate_is_flagged",
-    "tests/test_accuracy.py::test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution",
+    "tests/test_accuracy.py::"
+    "test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution",
     *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
       for test in (f"test_corner_grid_converges[{kind}]",
                    f"test_against_a_fine_fixed_resolution[grid-{kind}]")),

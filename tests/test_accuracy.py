@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import batched, solve_batch
+from helpers import FLOOR, batched, solve_batch
 
 import springwing_jax as sw
 from springwing_jax._steady import status_message
@@ -145,7 +145,7 @@ def _floor_and_default():
             return sw.solve_point(at(k), config), grad
         cols = [jnp.asarray(COMFORTABLE[:, i]) for i in range(3)]
         return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(*cols))
-    return run(CONFIG), run(sw.SolverConfig(refinements=0))
+    return run(CONFIG), run(FLOOR)
 
 
 @pytest.mark.slow  # the default's reverse-mode program, a minute and a half to compile

@@ -112,7 +112,7 @@ def test_optimise_cli_nondimensional_against_scipy(capsys):
 
 
 # The sweep analyses' tests are of comfortable points: at the floor resolution alone (`FLOOR`).
-FLOOR_SOLVER = dict(refinements=0)
+FLOOR_SOLVER = dict(refinements=FLOOR.refinements)
 
 
 def _sweep(data, **kw):

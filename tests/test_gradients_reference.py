@@ -87,7 +87,8 @@ def _derivatives_fn(kind):
 
 # `jax.grad` of the Floquet modulus, a program of its own: in `_derivatives_fn` it was about half
 # of that program's compile, so it is checked in the slow tier.
-_floquet_gradient = jax.jit(jax.vmap(jax.grad(lambda m: sw.solve_point(m, FLOOR).floquet_modulus)))
+_floquet_gradient = jax.jit(jax.vmap(jax.grad(
+    lambda m: sw.solve_point(m, FLOOR).floquet_modulus)))
 
 
 # The non-dimensional series kind runs in the default (fast) tier; every other kind compiles a
