@@ -28,6 +28,8 @@ import functools
 import json
 import os
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import batched, slow_except, solve_batch, wrapped
@@ -201,3 +203,94 @@ def test_floquet_modulus(case):
                         p.get("cross_check", {}).get("floquet_modulus", 0.0)) for p in points])
     _check(points, np.abs(r.floquet_modulus - _ref(points, "floquet_modulus")),
            FLOQUET_ATOL + own, "Floquet modulus")
+
+
+# The external-flow orbit and the step response (docs/model.md §5.9) start from the engine's
+# orbit at the resolution it accepted, so the domain holds for them too (§5.10, "The domain").
+STEP_PERIODS = 6  # periods after the step: every corner has settled to 1% by the second
+STEP_RTOL = 5e-8  # per-period amplitude, fixed-step transient against the adaptive one
+
+
+def _dimensional(kind):
+    points = _points("dimensional", kind)
+    fields = {k: np.array([p["params"][k] for p in points]) for k in points[0]["params"]}
+    return points, batched(model_class("dimensional", kind), **fields)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["series", "parallel"])
+def test_flow_orbit_at_the_corners(kind):
+    """At zero flow speed the full-period shooting (its own adaptive integration) lands on the
+    reference orbit at every dimensional corner; in a flow (flow ratio 0.3) it converges with its
+    energy balance within the accuracy."""
+    from springwing_jax import dynamics as dy
+
+    points, model = _dimensional(kind)
+    ref_amp = _ref(points, "amplitude")
+
+    @jax.jit
+    @jax.vmap
+    def solve(m, speed):
+        return dy.flow_steady_state(m, dy.Flow(speed, jnp.ones_like(speed)))
+
+    still = solve(model, jnp.zeros(len(points)))
+    assert np.all(still.converged), np.asarray(still.converged)
+    _check(points, _relative(still.wing_amplitude, ref_amp),
+           GAIN_RTOL + _own_error(points, "amplitude"), "wing amplitude")
+    _check(points, np.abs(wrapped(still.phase - _ref(points, "phase"))),
+           PHASE_ATOL + _own_error(points, "phase"), "phase")
+    _check(points, _relative(still.efficiency, _ref(points, "efficiency")),
+           EFFICIENCY_RTOL + _own_error(points, "efficiency"), "efficiency")
+    accuracy = np.full(len(points), sw.SolverConfig().accuracy)
+    _check(points, np.asarray(still.error_estimate), accuracy, "error estimate")
+    windy = solve(model, 0.3 * jnp.asarray(model.omega * ref_amp))
+    assert np.all(windy.converged), np.asarray(windy.converged)
+    _check(points, np.asarray(windy.error_estimate), accuracy, "error estimate in the flow")
+    assert np.all(np.abs(windy.stroke_offset) > 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["series", "parallel"])
+def test_step_response_at_the_corners(kind):
+    """At every dimensional corner: both steady states on the reference orbit, and the fixed-step
+    transient (substeps where the point's rates ask for them) per period within 5e-8 of the
+    adaptive rtol-1e-10 transient, with the same rise periods."""
+    from springwing_jax import dynamics as dy
+    from springwing_jax.dynamics._step import STEP_TRANSIENT
+
+    points, model = _dimensional(kind)
+
+    def run(config):
+        return jax.jit(jax.vmap(lambda m: dy.step_response(
+            m, amplitude_ratio=1.2, periods=STEP_PERIODS, transient_config=config)))(model)
+
+    fixed, adaptive = run(STEP_TRANSIENT), run(dy.TransientConfig())
+    assert np.all(fixed.converged) and np.all(adaptive.converged)
+    _check(points, _relative(fixed.amplitude_before, _ref(points, "amplitude")),
+           GAIN_RTOL + _own_error(points, "amplitude"), "amplitude before the step")
+    worst = np.max(_relative(fixed.amplitudes, np.asarray(adaptive.amplitudes)), axis=1)
+    _check(points, worst, np.full(len(points), STEP_RTOL), "per-period amplitude")
+    for key in ("rise_periods_63", "rise_periods_90"):
+        np.testing.assert_array_equal(getattr(fixed, key), getattr(adaptive, key))
+
+
+def test_transient_substeps_meet_the_rule():
+    """The count is the fewest (with a quarter more) that bring `h lambda` within 1.5, capped,
+    and a capped point is reported unresolved."""
+    from springwing_jax._canonical import CanonicalOscillator
+    from springwing_jax.dynamics._step import transient_substeps
+
+    def osc(stiffness, loss, drag):
+        f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+        return CanonicalOscillator(f(stiffness), f(loss), f(drag), f(1.0), series=True)
+
+    h = 2 * np.pi / 256
+    cases = [((1.0, 0.1, 1.0), 1, True),  # rate 2: one substep
+             ((1000.0, 10.0, 1.0), int(np.ceil(1.25 * h * 1e4 / 1.5)), True),  # gamma K = 1e4
+             ((1.0, 0.0, 50.0), int(np.ceil(1.25 * h * 100 / 1.5)), True)]  # 2 c A = 100
+    for (k, g, c), want, ok in cases:
+        sub, resolved = transient_substeps(osc(k, g, c), jnp.float64(1.0), 256, 2048)
+        assert int(sub) == want and bool(resolved) == ok, (k, g, c, int(sub))
+        assert h * max(g * k, 2 * c, 2 * np.sqrt(k)) <= 1.5 * int(sub)
+    sub, resolved = transient_substeps(osc(1000.0, 10.0, 1.0), jnp.float64(1.0), 256, 4)
+    assert int(sub) == 4 and not bool(resolved)

@@ -30,7 +30,9 @@ from ._simulate import steady_start
 _RTOL = _ATOL = 1e-12
 _STEP_TOL = 1e-9  # Newton stops after a step this small (canonical max-norm)
 _RESIDUAL_TOL = 1e-10  # periodicity residual for `converged`
-_MAX_STEPS = 16_384  # adaptive steps per period (the paper's wing takes a few hundred)
+# Adaptive steps per period: the paper's wing takes a few hundred, a point at the stiff corner of
+# the domain (`gamma K_hat = 1e4`) about 13,000 stability-limited ones.
+_MAX_STEPS = 65_536
 
 
 class FlowSteadyState(eqx.Module):
@@ -72,12 +74,16 @@ class FlowSteadyState(eqx.Module):
     state: jnp.ndarray = observable(
         "rad", "wing angle (rad) and velocity (rad/s) at drive phase 0 in the flow",
         sweep=False)
+    error_estimate: jnp.ndarray = observable(
+        "1", "estimated relative error: the energy balance in the flow, |W_motor_net - W_aero "
+        "- W_struct| / W_motor+ (NaN where not computed)")
     residual: jnp.ndarray = observable(
         "1", "periodicity residual of the full-period shooting (canonical max-norm)")
     iterations: jnp.ndarray = observable(
         "1", "Newton iterations of the full-period shooting", dtype=np.int32)
     converged: jnp.ndarray = observable(
-        "1", "the orbits with and without flow converged (residual below 1e-10)",
+        "1", "the orbits with and without flow converged (residual below 1e-10, error "
+        "estimate within the solver's accuracy)",
         dtype=np.bool_)
 
 
@@ -171,8 +177,9 @@ def flow_steady_state(model, flow, *, iterations=8, config=SolverConfig()):
     `iterations` (most Newton steps, static), `config` (`SolverConfig` of the no-flow start).
 
     **Returns:** a `FlowSteadyState`; `converged` is False (and the observables NaN) when the
-    Newton steps do not fall below 1e-9 within `iterations`, an integration fails, or the
-    periodicity residual is above 1e-10.
+    Newton steps do not fall below 1e-9 within `iterations`, an integration fails, the
+    periodicity residual is above 1e-10, the no-flow start is flagged by the engine, or the
+    `error_estimate` (the energy balance in the flow) is above `config.accuracy`.
     """
     if not isinstance(flow, Flow):
         raise ValueError(f"flow must be a Flow(speed, radius), got {flow!r}")
@@ -188,7 +195,12 @@ def flow_steady_state(model, flow, *, iterations=8, config=SolverConfig()):
     pair = jax.tree.map(lambda a, b: jnp.stack([a, b]), plant, still)
     ends, ok = jax.vmap(_observed_period)(pair, jnp.stack([y, y_start]))
     res = jnp.max(jnp.abs(ends[:, :2] - jnp.stack([y, y_start])), axis=1)
+    # The works of a periodic orbit balance exactly (the wing's energy returns to its start):
+    # what the integrated works miss is their error, relative to the power integrated.
+    balance = jnp.abs(ends[0, 2] - ends[0, 3] - ends[0, 4]) / ends[0, 8]
     ok = ok[0] & ok[1] & newton_ok & ss.converged & (res[0] < _RESIDUAL_TOL)
+    estimate = jnp.where(ok, balance, jnp.nan)
+    ok = ok & (balance <= config.accuracy)
     s, wk = plant.angle_scale, plant.work_unit
     a, b = ends[:, 5] / np.pi, ends[:, 6] / np.pi
     amp = s * jnp.sqrt(a**2 + b**2)
@@ -217,7 +229,8 @@ def flow_steady_state(model, flow, *, iterations=8, config=SolverConfig()):
         state=jnp.stack([y[0] * s, y[1] * s * plant.omega]),
     )
     values = jax.tree.map(lambda v: jnp.where(ok, v, jnp.nan), values)
-    return FlowSteadyState(**values, residual=res[0], iterations=k, converged=ok)
+    return FlowSteadyState(**values, error_estimate=estimate, residual=res[0], iterations=k,
+                           converged=ok)
 
 
 @jit_twin

@@ -118,38 +118,55 @@ def _solver(name):
 
 
 def _steady_of(model, solver_config):
-    from .._steady import steady_state
+    """The model's steady state at the resolution the engine accepted it at (`solve_point`'s
+    per-point resolution, docs/model.md §5.10): a point the engine flags (`inaccurate`,
+    `non_finite`, ...) carries that status."""
+    from .._point import _solve
 
-    return steady_state(model, solver_config)
+    return _solve(model, solver_config)[1]
 
 
-def steady_start(model, solver_config=None):
-    """The exact periodic steady state of `model` at drive phase 0 (`t = 0`).
+# Adaptive steps allowed from a velocity reversal to the end of its period: a point at the stiff
+# corner of the domain (`gamma K_hat = 1e4`) takes about 13,000 stability-limited Dopri8 steps.
+_START_MAX_STEPS = 65_536
 
-    **Returns:** `(plant, y0)`: the `Plant` (with the solved drive of a non-dimensional model)
-    and the canonical state `(p, p')` at `tau = 0`, from the shooting solution carried from
-    its velocity reversal to the end of the period by Dopri8 at 1e-13.
+
+def carry_to_period_end(plant, phase_start, angle_start):
+    """The canonical state `(p, p')` at drive phase `2 pi` of the orbit through the velocity
+    reversal `(phase_start, angle_start)` (`SteadyState`'s section), carried by Dopri8 at 1e-13.
+
+    **Returns:** `(y, ok)`.
     """
     import diffrax as dfx
 
-    from .._steady import SolverConfig, Status
-
-    ss = _steady_of(model, solver_config or SolverConfig())
-    plant = plant_of(model, ss.oscillator.drive if not model.dimensional else 1.0)
-    tau0 = jnp.mod(ss.phase_start, 2 * jnp.pi)
-    p0 = ss.angle_start
+    tau0 = jnp.mod(phase_start, 2 * jnp.pi)
+    p0 = angle_start
     v0 = plant.flow * jnp.cos(plant.angle_scale * p0)
     y0 = jnp.stack([p0, v0] + [jnp.zeros_like(p0)] * (SIZE - 2))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(plant.vector_field), dfx.Dopri8(), tau0, 2 * jnp.pi, None, y0,
         args=as_drive(None),
         stepsize_controller=dfx.PIDController(rtol=1e-13, atol=1e-13),
-        max_steps=4096, throw=False,
+        max_steps=_START_MAX_STEPS, throw=False,
     )
-    y = sol.ys[-1]
-    ok = (ss.status == Status.converged) & (sol.result == dfx.RESULTS.successful)
-    nan = jnp.full_like(p0, jnp.nan)
-    return plant, jnp.where(ok, y[:2], nan), ss
+    return sol.ys[-1][:2], sol.result == dfx.RESULTS.successful
+
+
+def steady_start(model, solver_config=None):
+    """The exact periodic steady state of `model` at drive phase 0 (`t = 0`).
+
+    **Returns:** `(plant, y0, steady_state)`: the `Plant` (with the solved drive of a
+    non-dimensional model), the canonical state `(p, p')` at `tau = 0`, from the shooting
+    solution (at the resolution the engine accepted it at) carried from its velocity reversal to
+    the end of the period by Dopri8 at 1e-13, and the `SteadyState`. NaN where either failed.
+    """
+    from .._steady import SolverConfig, Status
+
+    ss = _steady_of(model, solver_config or SolverConfig())
+    plant = plant_of(model, ss.oscillator.drive if not model.dimensional else 1.0)
+    y, carried = carry_to_period_end(plant, ss.phase_start, ss.angle_start)
+    ok = (ss.status == Status.converged) & carried
+    return plant, jnp.where(ok, y, jnp.full_like(y, jnp.nan)), ss
 
 
 def _initial_state(model, initial, solver_config, flow):

@@ -21,16 +21,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._canonical import ANGLE, FOURIER_COS, FOURIER_SIN, VELOCITY, WORK_MOTOR
-from .._flow import first_harmonic, half_period, tableau
-from .._integrate import integrate, tableau_from_diffrax
+from .._flow import tableau
+from .._integrate import Refined, batch_max, integrate, tableau_from_diffrax
 from .._observable import observable
-from .._point import WORK_UNIT
-from .._steady import SolverConfig, Status, steady_state
+from .._point import _STEP_RATE, WORK_UNIT, _fastest_rate, _solve
+from .._steady import SolverConfig
 from .._twins import jit_twin
 from ..models import ParallelSpringWing, SeriesSpringWing
 from ._drives import AmplitudeStep
 from ._plant import plant_of
-from ._simulate import TransientConfig, transient
+from ._simulate import TransientConfig, carry_to_period_end, transient
 
 STEP_TRANSIENT = TransientConfig(steps_per_period=256)
 """The default `TransientConfig` of `step_response`: 256 fixed Dopri8 steps per drive period
@@ -94,34 +94,28 @@ class StepResponse(eqx.Module):
         dtype=np.bool_)
 
 
-def _orbit(ss, steps):
-    """First-harmonic amplitude and net motor work of a steady period (canonical units): only
-    what the step response reads, without the rectified motor work of `period_observables`."""
-    y1 = half_period(ss.oscillator, ss.phase_start, ss.angle_start, steps, observables=True)
-    alpha, beta = first_harmonic(y1)
-    return jnp.sqrt(alpha**2 + beta**2), 2 * y1[WORK_MOTOR]
-
-
 def _steady_pair(model, new_amplitude, amplitude_ratio, config):
-    """The exact steady states before and after the step.
+    """The exact steady states before and after the step, each at the resolution the engine
+    accepts it at (`solve_point`'s, docs/model.md §5.10).
 
     **Returns:** `(system, old, new, start, converged, amplitudes, work_after)`: a dimensional
     `system` with the model's canonical equation (a non-dimensional point becomes `I = 1`,
     `k = K_hat`, `Gamma = 1 / N`, `w = 1`, motor amplitude = the solved forcing, so that its
     wing amplitude is 1), the drive amplitudes, the old orbit's velocity reversal
-    `(tau0, p0)` in `system`'s canonical units, whether both solves converged, the two wing
-    amplitudes (model units) and the net motor work of a period after the step.
+    `(tau0, p0)` in `system`'s canonical units, whether both solves converged (within the
+    engine's accuracy), the two wing amplitudes (model units) and the net motor work of a
+    period after the step.
 
-    A dimensional model's two orbits come from one vmapped shooting solve. A non-dimensional
-    one needs the solve for its forcing anyway, whose orbit is the one before the step (the same
-    equation with the angle in units of the forcing), so only the orbit after is solved again.
+    A dimensional model's two orbits come from one vmapped solve. A non-dimensional one needs
+    the solve for its forcing anyway, whose orbit is the one before the step (the same equation
+    with the angle in units of the forcing), so only the orbit after is solved again.
     """
     if model.dimensional:
         system = model
         old = model.motor_amplitude if model.series else model.torque_amplitude
     else:
-        solved = steady_state(model, config)
-        old = solved.oscillator.drive  # wing amplitude 1: ph0 / th0
+        solved, solved_ss, _ = _solve(model, config)
+        old = solved_ss.oscillator.drive  # wing amplitude 1: ph0 / th0
         one = jnp.ones_like(old)
         cls = SeriesSpringWing if model.series else ParallelSpringWing
         system = cls(one, model.reduced_stiffness * one, 1 / model.weis_fogh * one,
@@ -130,21 +124,18 @@ def _steady_pair(model, new_amplitude, amplitude_ratio, config):
     after_model = _with_amplitude(system, new)
     if model.dimensional:
         pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), system, after_model)
-        ss = jax.vmap(lambda m: steady_state(m, config))(pair)
-        amp, work = jax.vmap(lambda s: _orbit(s, config.steps))(ss)
+        res, ss, _ = jax.vmap(lambda m: _solve(m, config))(pair)
         start = (ss.phase_start[0], ss.angle_start[0])
-        converged = jnp.all(ss.status == Status.converged)
-        amps = pair.angle_scale() * amp
-        work_after = pair.work_scale()[1] * work[1]
+        converged = jnp.all(res.converged)
+        amps = res.wing_amplitude
+        work_after = res.work_motor_net[1]
     else:
         # The old orbit in `system`'s canonical units (angles divided by the forcing).
-        start = (solved.phase_start, solved.angle_start / old)
-        after = steady_state(after_model, config)
-        converged = (solved.status == Status.converged) & (after.status == Status.converged)
-        amp0, _ = _orbit(solved, config.steps)
-        amp1, work1 = _orbit(after, config.steps)
-        amps = jnp.stack([amp0, after_model.angle_scale() * amp1])
-        work_after = after_model.work_scale() * work1
+        start = (solved_ss.phase_start, solved_ss.angle_start / old)
+        after, _, _ = _solve(after_model, config)
+        converged = solved.converged & after.converged
+        amps = jnp.stack([solved.wing_amplitude, after.wing_amplitude])
+        work_after = after.work_motor_net
     return system, old, new, start, converged, amps, work_after
 
 
@@ -162,23 +153,36 @@ def _tableau(solver):
     return tableau_from_diffrax(dfx.Tsit5)
 
 
-def fixed_step_transient(osc, drive_after, tau0, p0, periods, steps, tab):
+def transient_substeps(osc, amplitude, steps, max_substeps):
+    """Substeps per step that the transient's fixed step needs at a point: the resolution rule
+    of the steady state (docs/model.md §5.10), `h lambda <= 1.5` for the step `h = 2 pi /
+    (steps * substeps)` and the point's fastest rate `lambda` at the canonical `amplitude`,
+    with a quarter more for the transient's overshoot; at most `max_substeps`.
+
+    **Returns:** `(substeps, resolved)`: the count, and whether it meets the rule.
+    """
+    rate = _fastest_rate(osc, amplitude)
+    h = 2 * np.pi / steps
+    wanted = jnp.ceil(1.25 * h * rate / _STEP_RATE)
+    substeps = jnp.clip(wanted, 1, max_substeps).astype(jnp.int32)
+    return substeps, h * rate <= _STEP_RATE * substeps.astype(rate.dtype)
+
+
+def fixed_step_transient(osc, drive_after, y0, periods, steps, tab, substeps=None,
+                         max_substeps=1):
     """The step response's transient on the engine's fixed-step integrator (`integrate`).
 
-    From the old orbit's velocity reversal `(tau0, (p0, 0))` (`tau0` in `[-2 pi, 0)`) under
-    `osc`'s drive to drive phase 0 in `steps` equal steps (a traced span), then `periods`
-    periods of `steps` steps each under the drive `drive_after` (canonical units), every period
-    from drive phase 0 with its Fourier and motor-work integrals started at zero.
+    From the canonical state `y0 = (p, p')` of the old orbit at drive phase 0, `periods` periods
+    of `steps` steps each under the drive `drive_after` (canonical units), every period from
+    drive phase 0 with its Fourier and motor-work integrals started at zero. `substeps` (traced,
+    one per point, with the static bound `max_substeps`) splits every step of a point that
+    needs it (`transient_substeps`); a batch none of whose points needs it runs at `steps`
+    alone, and each point's result does not depend on its batch.
 
     **Returns:** `(fs, fc, work, success)`: per period `integral p sin tau`, `integral p cos tau`
     and the net motor work (canonical, shape `(periods,)`), and whether every number is finite.
     """
-    zero = jnp.zeros_like(p0)
-
-    def dynamics(sc, y):
-        return osc.rates(sc, y)[:2]
-
-    y = integrate(dynamics, tau0, (p0, zero), -tau0, steps, tab)
+    zero = jnp.zeros_like(y0[0])
     after = osc.with_drive(drive_after + 0 * osc.drive)
 
     def rates(sc, y):
@@ -188,11 +192,24 @@ def fixed_step_transient(osc, drive_after, tau0, p0, periods, steps, tab):
         r = after.rates(sc, (p, v, fs, fc, zero, work, zero))
         return r[ANGLE], r[VELOCITY], r[FOURIER_SIN], r[FOURIER_COS], r[WORK_MOTOR]
 
-    def period(pv, _):
-        out = integrate(rates, 0.0, pv + (zero, zero, zero), 2 * np.pi, steps, tab)
-        return out[:2], out[2:]
+    def run(resolution):
+        def period(pv, _):
+            out = integrate(rates, 0.0, pv + (zero, zero, zero), 2 * np.pi, resolution, tab)
+            return out[:2], out[2:]
 
-    y_end, (fs, fc, work) = jax.lax.scan(period, y, None, length=periods)
+        return jax.lax.scan(period, tuple(y0), None, length=periods)
+
+    plain = lambda: run(steps)  # noqa: E731
+    if substeps is None or max_substeps <= 1:
+        y_end, (fs, fc, work) = plain()
+    else:
+        need = substeps > 1
+
+        def both():
+            fine = run(Refined(substeps=substeps, steps=steps, max_substeps=max_substeps))
+            return jax.tree.map(lambda a, b: jnp.where(need, a, b), fine, plain())
+
+        y_end, (fs, fc, work) = jax.lax.cond(batch_max(need.astype(jnp.int32)) > 0, both, plain)
     finite = jnp.all(jnp.isfinite(jnp.stack(y_end))) & jnp.all(
         jnp.isfinite(jnp.stack([fs, fc, work])))
     return fs, fc, work, finite
@@ -255,7 +272,12 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     small difference of works) to 2.3e-3 (64) and 4.1e-5 (256) relative (parallel: 1.2e-2 and
     5.6e-5). On the paper's wing (30 -> 40 deg) the 256-step amplitudes are within 1.9e-10 of
     a dense scipy DOP853 transient (64 steps: 6.4e-8). `TransientConfig()` gives the adaptive
-    diffrax solve (`transient`), the reference of these figures.
+    diffrax solve (`transient`), the reference of these figures. Both steady states are the
+    engine's at the resolution it accepts (`solve_point`), and a point whose fastest rate the
+    fixed step does not resolve takes substeps (`transient_substeps`; unresolved within
+    `config.max_substeps`: not `converged`), so the domain of docs/model.md §5.10 holds: at its
+    dimensional corners the per-period amplitudes are within 5e-8 of the adaptive transient
+    (`tests/test_corners.py`).
     """
     if (new_amplitude is None) == (amplitude_ratio is None):
         raise ValueError("step_response: give exactly one of new_amplitude and amplitude_ratio")
@@ -283,10 +305,17 @@ def _response(pair, periods, transient_config, config):
     else:
         # The canonical drive is the drive amplitude in units of the old one (series: motor
         # angle in units of `s`, the old motor amplitude; parallel: torque in units of
-        # `I w^2 s`, the old torque amplitude).
+        # `I w^2 s`, the old torque amplitude). The old orbit is carried from its velocity
+        # reversal to the step adaptively (its span is the point's own).
+        y0, carried = carry_to_period_end(plant_of(system, 1.0), phase0, angle0)
+        osc = system.canonical()
+        steps = transient_config.steps_per_period
+        amplitude = jnp.where(converged, jnp.maximum(amp0, amp1) / s0, 0.0)
+        sub, resolved = transient_substeps(osc, amplitude, steps, config.max_substeps)
         fs, fc, work, success = fixed_step_transient(
-            system.canonical(), new / old, tau0, angle0, periods,
-            transient_config.steps_per_period, _tableau(transient_config.solver))
+            osc, new / old, (y0[0], y0[1]), periods, steps, _tableau(transient_config.solver),
+            sub, config.max_substeps)
+        success = success & carried & resolved
     # Per-period first harmonic from the period's Fourier integrals (canonical), in units of
     # `system`'s angle scale; works in its canonical work unit.
     amps = s0 * jnp.sqrt(fs**2 + fc**2) / jnp.pi
