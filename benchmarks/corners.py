@@ -1,12 +1,13 @@
 """Accuracy everywhere in the domain: the corner grid, the error estimate against the truth.
 
-`python -m benchmarks.corners [--points 400] [--rounds 3] [--out FILE]`
+`python -m benchmarks.corners [--points 400] [--rounds 3] [--out FILE] [--grid-only]`
 
 1. **The 144-point corner grid** (`N` in {0.05, 0.2, 1, 100, 1e3, 1e4} x `K_hat` in {0.01, 0.1,
    0.5, 3, 10, 50} x `gamma` in {0, 0.5, 2, 5}), both non-dimensional models, one
    `jax.jit(jax.vmap(solve_point))` each: converged points and warm points per second with the
    refinement off (`SolverConfig(max_substeps=1)`: every point at the 16-step floor, the engine
-   before the per-point resolution) and on (the default), alternately in the same process; the
+   before the per-point resolution), on (the default) and on with the refinement gathered
+   (`solve_gathered`, groups of the sweep's `REFINE_GROUP`), alternately in the same process; the
    resolutions chosen; the largest error of the converged points against the same engine at
    4096 steps (itself checked against 8192).
 2. **The domain** (`--points` random points per model, log-uniform over `N` in [0.01, 1e5],
@@ -29,7 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
+from springwing_jax._point import solve_gathered
 from springwing_jax._steady import status_message
+from springwing_jax.sweep._chunks import REFINE_GROUP
 
 KINDS = (sw.NondimensionalSeries, sw.NondimensionalParallel)
 FINE, FINER = 4096, 8192
@@ -85,10 +88,11 @@ def corners(rounds):
         model = cls(weis_fogh=jnp.asarray(n_), reduced_stiffness=jnp.asarray(k_),
                     loss=jnp.asarray(g_))
         off, on = solver(sw.SolverConfig(max_substeps=1)), solver(sw.SolverConfig())
-        r_off, r_on = jax.block_until_ready((off(model), on(model)))
-        times = {"off": [], "on": []}
+        gathered = jax.jit(lambda m: solve_gathered(m, sw.SolverConfig(), group=REFINE_GROUP))
+        r_off, r_on, r_g = jax.block_until_ready((off(model), on(model), gathered(model)))
+        times = {"off": [], "on": [], "gathered": []}
         for _ in range(rounds):
-            for name, f in (("off", off), ("on", on)):
+            for name, f in (("off", off), ("on", on), ("gathered", gathered)):
                 t = time.perf_counter()
                 jax.block_until_ready(f(model))
                 times[name].append(time.perf_counter() - t)
@@ -100,6 +104,10 @@ def corners(rounds):
             converged_on=int(np.sum(r_on.converged)),
             points_per_s_off=len(n_) / float(np.median(times["off"])),
             points_per_s_on=len(n_) / float(np.median(times["on"])),
+            points_per_s_gathered=len(n_) / float(np.median(times["gathered"])),
+            gathered_bitwise_equal=all(
+                np.array_equal(np.asarray(a), np.asarray(b), equal_nan=a.dtype.kind == "f")
+                for a, b in zip(jax.tree.leaves(r_on), jax.tree.leaves(r_g))),
             steps_chosen={int(s): int(c) for s, c in zip(steps, counts)},
             worst_error_on=worst_errors(r_on, ref, ok),
             worst_error_off=worst_errors(r_off, ref, ok),
@@ -148,11 +156,15 @@ def main(argv=None):
     parser.add_argument("--points", type=int, default=400)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--out", default=None)
+    parser.add_argument("--grid-only", action="store_true",
+                        help="the corner grid (part 1) alone")
     args = parser.parse_args(argv)
     if args.points <= 0 or args.rounds <= 0:
         parser.error("--points and --rounds must be positive")
     grid = corners(args.rounds)
     print(json.dumps(dict(corner_grid=grid), indent=1), flush=True)
+    if args.grid_only:
+        return
     result = dict(corner_grid=grid, domain=domain(args.points))
     text = json.dumps(result, indent=1)
     print(text)

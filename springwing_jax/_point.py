@@ -113,11 +113,86 @@ def _solve(model, config):
     one = jnp.ones((), jnp.int32)
     if not refines(config):
         return _result(model, config, ss, period_observables(ss, config.steps), one), ss, one
-    # A point whose floor solve failed outright is measured on a benign stand-in (its values
-    # are discarded), so that the discarded branch stays finite and passes no NaN to the
-    # derivatives of the re-solved one.
-    result = _result(model, config, ss, period_observables(_benign(ss), config.steps), one)
+    result, ss = _floor(model, config, osc, ss)
     return _refine(model, config, osc, ss, result)
+
+
+def _floor(model, config, osc, ss):
+    """`(PointResult, SteadyState)` of the floor solve `ss`, as the refinement starts from it.
+
+    A point whose floor solve failed outright is measured on a benign stand-in (its values
+    are discarded), so that the discarded branch stays finite and passes no NaN to the
+    derivatives of the re-solved one."""
+    one = jnp.ones((), jnp.int32)
+    return _result(model, config, ss, period_observables(_benign(ss), config.steps), one), ss
+
+
+def solve_gathered(model: AbstractSpringWing, config: SolverConfig = SolverConfig(), *,
+                   group: int = 8) -> PointResult:
+    """`jax.vmap(solve_point)` over a batch of points, with the refinement (docs/model.md
+    §5.10) run only on the points that need it.
+
+    Under `vmap`, `solve_point` re-solves a batch at the finest resolution any of its points
+    needs (a point takes only its own substeps, but the batch waits for its slowest). Here the
+    batch is solved at the floor, the points not accepted there are gathered in groups of
+    `group` (fixed shapes: one compiled program), like with like by the substeps their first
+    re-solve will take, and only those groups are refined, so that one pathological point costs
+    its own group, not the batch. Each point's result is bitwise the
+    one `jax.vmap(solve_point)` gives (`tests/test_accuracy.py`).
+
+    **Arguments:** `model`, a model whose fields are 1-D arrays of one length (the batch);
+    `config`; `group`, the points refined together (static).
+
+    **Returns:** the `PointResult` of every point. Not for `jax.grad` (a `while_loop`).
+    """
+    if not refines(config):
+        return jax.vmap(lambda m: solve_point(m, config))(model)
+    if not isinstance(group, int) or group < 1:
+        raise ValueError(f"group must be a positive integer, got {group!r}")
+
+    def floor(m):
+        require_point(m)
+        osc = m.canonical()
+        ss = solve_canonical(osc, config, solve_drive=m.solve_drive)
+        result, ss = _floor(m, config, osc, ss)
+        amplitude = result.wing_amplitude / m.angle_scale()
+        one = jnp.ones((), jnp.int32)
+        ok = (result.status == Status.converged) & _accurate(osc, config, result, amplitude, one)
+        # The first re-solve's substeps, a guess of what a point costs (where the floor solve
+        # failed, the rates alone at the harmonic balance's amplitude, as `_refine` starts).
+        hb = harmonic_balance_start(osc, m.solve_drive)
+        guess = jnp.abs(hb[1]) if not m.solve_drive else jnp.ones_like(hb[1])
+        amplitude = jnp.where(jnp.isfinite(amplitude), amplitude, guess)
+        return result, ss, ok, _substeps_needed(osc, config, result, amplitude, one)
+
+    result, ss, ok, want = jax.vmap(floor)(model)
+    need = ~ok
+    n = need.shape[0]
+    padded = -(-n // group) * group
+    # The points that need a refinement first, by their first re-solve's substeps (a group of
+    # like points wastes least), then the others.
+    order = jnp.argsort(jnp.where(need, want, config.max_substeps + 1), stable=True)
+    order = jnp.concatenate([order, jnp.full(padded - n, order[0])]).astype(jnp.int32)
+    groups = (jnp.sum(need.astype(jnp.int32)) + group - 1) // group
+
+    def refine(m, s, r):
+        return _refine(m, config, m.canonical(), s, r)[0]
+
+    def body(carry):
+        k, out = carry
+        idx = jax.lax.dynamic_slice(order, (k * group,), (group,))
+        take = lambda a: a[idx]  # noqa: E731
+        fine = jax.vmap(refine)(jax.tree.map(take, model), jax.tree.map(take, ss),
+                                jax.tree.map(take, result))
+        keep = need[idx]
+        merged = jax.tree.map(
+            lambda a, b: jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b),
+            fine, jax.tree.map(take, out))
+        return k + 1, jax.tree.map(lambda o, v: o.at[idx].set(v), out, merged)
+
+    _, out = jax.lax.while_loop(lambda c: c[0] < groups, body, (jnp.zeros((), jnp.int32),
+                                                                 result))
+    return out
 
 
 def _benign(ss):

@@ -204,3 +204,18 @@ def test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution():
     assert np.all(error > 1e-8), error  # an error the comparison resolves
     assert np.all(error <= 3 * coarse.error_estimate), (error, coarse.error_estimate)
     assert np.all(coarse.error_estimate <= 3 * error), (error, coarse.error_estimate)
+
+
+@pytest.mark.parametrize("kind", ["series", pytest.param("parallel", marks=pytest.mark.slow)])
+def test_gathered_refinement_equals_the_batch(kind):
+    """`solve_gathered` (what sweep chunks run: the batch at the floor, then only the points
+    not accepted there, in groups) gives every point of the corner grid bitwise what
+    `vmap(solve_point)` gives it, with some groups partly padded (81 of 144 points refined,
+    groups of 8)."""
+    from springwing_jax._point import solve_gathered
+
+    _, model, r = solved(kind, "grid")
+    g = jax.tree.map(np.asarray, jax.jit(lambda m: solve_gathered(m, CONFIG, group=8))(model))
+    assert 0 < np.sum(r.steps > CONFIG.steps) < len(GRID)
+    for name, a, b in zip(r.__dataclass_fields__, jax.tree.leaves(r), jax.tree.leaves(g)):
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name

@@ -24,7 +24,7 @@ from .._exported import _source_hash
 from .._integrate import compiler_options
 from .._observable import as_array
 from .._parameters import FLOW, make_model, parameter_names
-from .._point import solve_point
+from .._point import solve_gathered
 from .._steady import SolverConfig
 from ._analyses import analysis_solver, solved_parameter, variables
 
@@ -39,15 +39,22 @@ def output_variables(spec):
             if n not in coords}
 
 
+# Points of a chunk refined together (`solve_gathered`): a chunk's pathological point costs
+# its group of this many, not the chunk.
+REFINE_GROUP = 8
+
+
 @functools.cache
 def chunk_solver(model, form, solver_items):
-    """`jit(vmap(solve_point))` for one system and solver configuration (cached per process)."""
+    """`vmap(solve_point)` for one system and solver configuration, jitted (cached per
+    process), with the refinement run on the gathered points that need it (`solve_gathered`):
+    bitwise the same results."""
     config = SolverConfig(**dict(solver_items))
 
     @jax.jit
     def run(values):
         system = make_model(model, form, values)
-        return jax.vmap(lambda m: solve_point(m, config))(system)
+        return solve_gathered(system, config, group=REFINE_GROUP)
 
     return run
 
