@@ -23,6 +23,13 @@ from ._drives import Drive as Drive
 from ._drives import FolderError as FolderError
 from ._drives import drive_from_name as drive_from_name
 from ._drives import folder_drives as folder_drives
+from ._fit import FIT_CONFIG as FIT_CONFIG
+from ._fit import FitResult as FitResult
+from ._fit import FitStatus as FitStatus
+from ._fit import ModelComparison as ModelComparison
+from ._fit import ParameterEstimate as ParameterEstimate
+from ._fit import fit as fit
+from ._fit import system_parameters as system_parameters
 from ._output import OutputError as OutputError
 from ._pipeline import Analysed as Analysed
 from ._pipeline import Skipped as Skipped
@@ -31,6 +38,9 @@ from ._record import measured_observables as measured_observables
 from ._record import simulated_observables as simulated_observables
 from ._report import comparison_record as comparison_record
 from ._report import write_comparison as write_comparison
+from ._response import FitError as FitError
+from ._response import MeasuredResponse as MeasuredResponse
+from ._response import measured_response as measured_response
 from ._sinefit import SineFit as SineFit
 from ._sinefit import fit_sine as fit_sine
 from ._trial import Trial as Trial

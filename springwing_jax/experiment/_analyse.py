@@ -33,7 +33,7 @@ from .._observable import observable
 from ..models import SeriesSpringWing
 from ..models._base import check_field, parameters
 from ._signal import kinematics, min_samples, sample_rate
-from ._sinefit import dominant_frequency, fit_sine, off_drive_power, wrap
+from ._sinefit import amplitude_stderr, dominant_frequency, fit_sine, off_drive_power, wrap
 from ._trial import Trial, TrialError
 
 SINGLE_FREQUENCY_THRESHOLD = 0.05
@@ -144,6 +144,12 @@ class TrialAnalysis(eqx.Module):
                               dtype=np.int32)
     window_start: float = observable("s", "start of the steady window, from the trial's start")
     window_end: float = observable("s", "end of the whole periods used, from the trial's start")
+    gain_stderr: float = observable(
+        "1", "standard error of the gain, from the noise near the drive frequency in the two "
+        "sine fits' residuals")
+    phase_stderr: float = observable(
+        "rad", "standard error of the phase, from the noise near the drive frequency in the two "
+        "sine fits' residuals")
     motor_amplitude: float
     frequency: float
     source: str
@@ -295,6 +301,13 @@ def analyse_trial(trial, rig, options=ProcessingOptions()):
     span = (t_rel >= window.start - 1e-12) & (t_rel <= window.start + n / motor.frequency + 1e-12)
     off_motor = off_drive_power(t_rel[span], kin.ph_raw[span], motor.frequency)
     off_wing = off_drive_power(t_rel[span], kin.th_raw[span], motor.frequency)
+    # relative standard errors of the two complex amplitudes; that of the response (wing over
+    # motor) is their root sum of squares, the same for ln(gain) and for the phase
+    rel = math.hypot(
+        amplitude_stderr(t_rel[span], kin.ph[span] - motor(t_rel[span]), motor.frequency,
+                         0.8 * options.cutoff) / motor.amplitude,
+        amplitude_stderr(t_rel[span], kin.th[span] - wing(t_rel[span]), motor.frequency,
+                         0.8 * options.cutoff) / wing.amplitude)
     with np.errstate(divide="ignore", invalid="ignore"):
         weis_fogh = float(np.divide(rig.inertia, rig.drag * th0))
         efficiency = float(np.divide(w_aero, w_pos))
@@ -324,6 +337,8 @@ def analyse_trial(trial, rig, options=ProcessingOptions()):
         periods=n,
         window_start=window.start,
         window_end=window.start + n / motor.frequency,
+        gain_stderr=th0 / ph0 * rel,
+        phase_stderr=rel,
         motor_amplitude=trial.motor_amplitude,
         frequency=trial.frequency,
         source=trial.source,

@@ -100,3 +100,52 @@ def off_drive_power(t, y, frequency):
     amp, _, _ = _linear(t, y, frequency, 0.5 * (t[0] + t[-1]))
     var = float(np.var(y))
     return max(0.0, 1.0 - 0.5 * amp**2 / var) if var > 0 else np.nan
+
+
+NOISE_HARMONICS = 5
+"""Harmonics of the drive removed from a fit's residual before its noise is measured: a
+nonlinear orbit's harmonics are signal, not noise (the drag's odd ones above all)."""
+
+
+def amplitude_stderr(t, residual, frequency, band_top=None):
+    """Standard error of a sine fit's complex amplitude, from the noise its residual holds.
+
+    A least-squares sine at `frequency` over a whole number of periods of `N` uniform samples
+    estimates each quadrature component with variance `2 P(f) / N`, where `P(f)` is the noise's
+    two-sided power spectral density per sample at the drive frequency (for white noise of
+    variance `s^2`, `P = s^2`); coloured noise (a filtered, resampled, quantised signal) is
+    covered as long as `P` is measured near `f`. `P(f)` is the mean periodogram of the residual,
+    its first `NOISE_HARMONICS` harmonics of the drive and offset removed, over the Fourier bins
+    between `f / 4` and `4 f` (and below `band_top`, the filter's pass band) that are not
+    harmonics of the drive. The standard error of the amplitude is `sqrt(2 P / N)`, and that of
+    the phase is the same divided by the amplitude.
+
+    **Arguments:**
+
+    - `t`, `residual`: uniform sample times (s) over whole periods, and the fit's residual.
+    - `frequency`: the fitted drive frequency (Hz).
+    - `band_top`: highest frequency (Hz) of the bins used; default no limit.
+
+    **Returns:** the standard error (units of the signal); NaN when no bin qualifies.
+    """
+    n = len(t)
+    centre = 0.5 * (t[0] + t[-1])
+    arg = 2 * np.pi * frequency * (t - centre)
+    columns = [np.ones_like(t)]
+    for k in range(1, NOISE_HARMONICS + 1):
+        columns += [np.sin(k * arg), np.cos(k * arg)]
+    basis = np.stack(columns, axis=1)
+    coef, *_ = np.linalg.lstsq(basis, residual, rcond=None)
+    noise = residual - basis @ coef
+    dt = t[1] - t[0]
+    freqs = fft.rfftfreq(n, dt)
+    power = np.abs(fft.rfft(noise)) ** 2 / n
+    per_harmonic = n * dt * frequency  # bins between harmonics (whole periods: an integer)
+    harmonic = np.abs(freqs / frequency - np.round(freqs / frequency)) * per_harmonic < 1.0
+    top = 4 * frequency if band_top is None else min(4 * frequency, band_top)
+    use = (freqs >= frequency / 4) & (freqs <= top) & ~harmonic
+    if not np.any(use):
+        return np.nan
+    # the removed columns take 2 K + 1 of the n degrees of freedom
+    psd = float(np.mean(power[use])) * n / (n - basis.shape[1])
+    return float(np.sqrt(2 * psd / n))
