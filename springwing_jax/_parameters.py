@@ -77,3 +77,16 @@ def make_model(model, form, values):
     if "motor_amplitude" in args:
         args["motor_amplitude"] = jnp.deg2rad(args["motor_amplitude"])
     return model_class(model, form)(**args)
+
+
+DRIVES = {"series": ("motor_amplitude", "frequency"),
+          "parallel": ("torque_amplitude", "frequency")}
+"""The drive of each dimensional model: what a trial supplies; every other parameter the model
+declares describes the rig (`system_parameters`)."""
+
+
+def system_parameters(model):
+    """The parameters that describe a dimensional `model`'s rig (every declared one but the
+    drive), in the model's order: what `springwing fit` can fix or free."""
+    drive = DRIVES[model]
+    return tuple(n for n in parameter_names(model, "dimensional") if n not in drive)

@@ -7,6 +7,7 @@ Dataset shaped like a dimensional series sweep (`analyse`, `trials_dataset`), an
 resonance with a simulated sweep's (`compare`, `comparison_record`, `write_comparison`).
 """
 
+from .._parameters import system_parameters as system_parameters
 from ._analyse import SINGLE_FREQUENCY_THRESHOLD as SINGLE_FREQUENCY_THRESHOLD
 from ._analyse import ProcessingOptions as ProcessingOptions
 from ._analyse import Rig as Rig
@@ -29,7 +30,6 @@ from ._fit import FitStatus as FitStatus
 from ._fit import ModelComparison as ModelComparison
 from ._fit import ParameterEstimate as ParameterEstimate
 from ._fit import fit as fit
-from ._fit import system_parameters as system_parameters
 from ._output import OutputError as OutputError
 from ._pipeline import Analysed as Analysed
 from ._pipeline import Skipped as Skipped

@@ -43,13 +43,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
-from scipy import stats
 
-from .._parameters import model_class
+from .._parameters import DRIVES, model_class, system_parameters
 from .._point import solve_point
 from .._steady import SolverConfig
 from ..models._base import parameters
-from ._response import DRIVES, FitError, MeasuredResponse
+from ._response import FitError, MeasuredResponse
 
 FIT_CONFIG = SolverConfig(refinements=0)
 """The engine's settings of a fit: the floor resolution alone. The forward-mode Jacobian of the
@@ -171,13 +170,6 @@ class FitResult(eqx.Module):
         return {name: p.estimate for name, p in self.parameters.items()}
 
 
-def system_parameters(model):
-    """The parameters that describe a dimensional `model`'s rig (every declared one but the
-    drive), in the model's order: what a fit can fix or free."""
-    drive = DRIVES[model]
-    return tuple(n for n in parameters(model_class(model, "dimensional")) if n not in drive)
-
-
 class _Data(eqx.Module):
     """The arrays of a fit, padded to a power-of-two number of trials (weight 0)."""
 
@@ -294,6 +286,8 @@ def _check_request(model, names, fixed, initial):
 
 
 def _quantile(dof, widened):
+    from scipy import stats
+
     return float(stats.t.ppf(0.975, dof)) if widened else float(stats.norm.ppf(0.975))
 
 
@@ -358,7 +352,7 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     run = _run(problem, _data(response, names, start, free), free_idx, rtol, atol, max_steps)
     status = (FitStatus.converged if run["ok"] and run["solved"] else
               FitStatus.non_finite if not run["solved"] else FitStatus.not_converged)
-    converged = status == FitStatus.converged
+    converged = bool(status == FitStatus.converged)
     if throw and not converged:
         raise FitError(f"the fit did not converge: {_message(status)}")
     n = response.n_trials
@@ -371,6 +365,8 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     if dof <= 0:
         raise FitError(f"{k} free parameters need more than {m // 2} trials (each gives a gain "
                        "and a phase)")
+    from scipy import stats
+
     weighted = response.weighted
     p_misfit = float(stats.chi2.sf(chi2, dof)) if weighted else math.nan
     widened = (not weighted) or p_misfit < 1 - _MISFIT_LEVEL
@@ -478,6 +474,8 @@ def _compare(problem, response, names, start, free, drop, free_idx, chi2, dof, a
     chi2_0 = float(res @ res)
     m, k0 = 2 * n, len(sub_free)
     aic0, bic0 = _criteria(chi2_0, m, k0, response.weighted)
+    from scipy import stats
+
     f_stat = (chi2_0 - chi2) / (chi2 / dof) if chi2 > 0 else math.inf
     p_value = float(stats.f.sf(f_stat, 1, dof)) if math.isfinite(f_stat) else 0.0
     ok = run["ok"] and run["solved"]

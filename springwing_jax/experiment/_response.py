@@ -11,10 +11,7 @@ grid drive) and, where the records hold them, the standard errors of gain and ph
 import equinox as eqx
 import numpy as np
 
-DRIVES = {"series": ("motor_amplitude", "frequency"),
-          "parallel": ("torque_amplitude", "frequency")}
-"""The drive of each dimensional model: what a trial supplies; every other parameter the model
-declares describes the rig (`system_parameters`)."""
+from .._parameters import DRIVES
 
 
 class FitError(ValueError):
@@ -34,8 +31,8 @@ class MeasuredResponse(eqx.Module):
     - `magnitude_stderr`, `phase_stderr`: their standard errors, or None where the records have
       none (an engine-made sweep): a fit then weighs every trial alike (`weighted = False`).
     - `source`: a name per trial (its file, or its grid drive).
-    - `nominal_amplitude`: the nominal drive amplitude of each trial, in the records' unit
-      (deg for the motor, N m for the torque), which groups trials into curves.
+    - `nominal_amplitude`, `nominal_frequency`: the nominal drive of each trial (the records'
+      grid), the amplitude in the records' unit (deg for the motor, N m for the torque).
     """
 
     model: str = eqx.field(static=True)
@@ -47,6 +44,7 @@ class MeasuredResponse(eqx.Module):
     phase_stderr: np.ndarray | None
     source: tuple
     nominal_amplitude: np.ndarray
+    nominal_frequency: np.ndarray
 
     def __check_init__(self):
         if self.model not in DRIVES:
@@ -54,7 +52,8 @@ class MeasuredResponse(eqx.Module):
         n = len(self.frequency)
         if n == 0:
             raise FitError("no trials to fit")
-        names = ("amplitude", "frequency", "magnitude", "phase", "nominal_amplitude") + (
+        names = ("amplitude", "frequency", "magnitude", "phase", "nominal_amplitude",
+                 "nominal_frequency") + (
             ("magnitude_stderr", "phase_stderr") if self.weighted else ())
         for name in names:
             values = np.asarray(getattr(self, name), dtype=float)
@@ -163,4 +162,4 @@ def measured_response(ds, model="series"):
         magnitude = values(key) / (1.0 if model == "series" else amplitude)
         mag_se = phase_se = None
     return MeasuredResponse(model, amplitude, frequency, magnitude, phase, mag_se, phase_se,
-                            source, amp_grid[cells])
+                            source, amp_grid[cells], freq_grid[cells])
