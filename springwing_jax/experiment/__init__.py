@@ -4,7 +4,9 @@
 Read a trial (`read_trial`, or a `Trial` of arrays), analyse it with the rig's parameters
 (`analyse_trial` -> `TrialAnalysis`, the measured twin of `PointResult`), gather a folder into a
 Dataset shaped like a dimensional series sweep (`analyse`, `trials_dataset`), and compare its
-resonance with a simulated sweep's (`compare`, `comparison_record`, `write_comparison`).
+resonance with a simulated sweep's (`compare`, `comparison_record`, `write_comparison`), and fit
+the rig's parameters to its measured response (`measured_response`, `fit`, `fit_record`,
+`write_fit`).
 """
 
 from .._parameters import system_parameters as system_parameters
@@ -30,6 +32,8 @@ from ._fit import FitStatus as FitStatus
 from ._fit import ModelComparison as ModelComparison
 from ._fit import ParameterEstimate as ParameterEstimate
 from ._fit import fit as fit
+from ._fitreport import fit_record as fit_record
+from ._fitreport import write_fit as write_fit
 from ._output import OutputError as OutputError
 from ._pipeline import Analysed as Analysed
 from ._pipeline import Skipped as Skipped

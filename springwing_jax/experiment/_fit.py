@@ -300,8 +300,10 @@ def _criteria(chi2, m, k, weighted):
 
 def _run(problem, data, free_idx, rtol, atol, max_steps):
     u0 = jnp.zeros(len(problem.names), dtype=jnp.float64)
+    # the tolerances traced: one compiled program serves them all
     u, res, jac, aux, ok, steps = jax.device_get(
-        _solve(problem, data, u0, rtol, atol, max_steps))
+        _solve(problem, data, u0, jnp.asarray(rtol, dtype=jnp.float64),
+               jnp.asarray(atol, dtype=jnp.float64), max_steps))
     return dict(u=np.asarray(u), res=np.asarray(res), jac=np.asarray(jac)[:, free_idx],
                 log_mag=np.asarray(aux[0]), phase=np.asarray(aux[1]),
                 error=np.asarray(aux[2]), solved=bool(np.all(aux[3])), ok=bool(ok),
@@ -310,7 +312,7 @@ def _run(problem, data, free_idx, rtol, atol, max_steps):
 
 def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
         config: SolverConfig = FIT_CONFIG, compare_without=None, max_steps: int = 100,
-        rtol: float = 1e-10, atol: float = 1e-10, throw: bool = True) -> FitResult:
+        rtol: float = 1e-8, atol: float = 1e-4, throw: bool = True) -> FitResult:
     """Fit a rig's free parameters to its measured response.
 
     **Arguments:**
@@ -323,7 +325,10 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     - `config`: the engine's `SolverConfig` (default `FIT_CONFIG`, the floor resolution).
     - `compare_without`: the free parameters to drop in turn (fixed at zero) for the model
       comparison; default every free one that may be zero; `()` for none.
-    - `max_steps`, `rtol`, `atol`: of the Levenberg-Marquardt iteration (on `ln p`).
+    - `max_steps`, `rtol`, `atol`: of the Levenberg-Marquardt iteration, which stops when a step
+      changes every `ln p` and every residual by less than `atol + rtol |value|` (residuals are
+      in units of the noise: a change of `1e-4` of it moves no estimate; the engine's own
+      round-off is about `1e-7` of it, so a much smaller `atol` only adds rejected steps).
     - `throw`: raise `FitError` with the `FitStatus` message when the fit does not converge,
       instead of returning it with `converged = False`.
 
