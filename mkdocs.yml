@@ -72,6 +72,7 @@ nav:
       - Resonance and Q: tutorials/resonance.md
       - Optimal springs by gradient: tutorials/optimal-springs.md
       - Analysing measured trials: tutorials/measured-trials.md
+      - Fitting a rig's parameters: tutorials/fitting.md
       - Transients, step response, external flow: tutorials/transients.md
   - Guides:
       - Sweep files: sweeps.md

@@ -113,7 +113,9 @@ class TrialAnalysis(eqx.Module):
     (radians, joules per period). Then: `fitted_motor_amplitude` (deg) and `fitted_frequency`
     (Hz) of the motor's sine fit, `wing_frequency` (Hz) of the wing's, the `r_squared` of each
     fit, the `off_drive_power` fraction of each signal and `single_frequency`, the number of
-    whole `periods` used, the window (s from the trial's start), the nominal drive and `source`.
+    whole `periods` used, the window (s from the trial's start), `gain_stderr` and
+    `phase_stderr` (standard errors from the noise near the drive frequency in the two sine
+    fits' residuals, `amplitude_stderr`), the nominal drive and `source`.
     """
 
     wing_amplitude: float

@@ -285,6 +285,10 @@ def _check_request(model, names, fixed, initial):
             raise FitError(f"{k} must be non-negative, got {v:g}")
 
 
+def _p(p):
+    return "< 1e-16" if p < 1e-16 else f"= {p:.2g}"
+
+
 def _quantile(dof, widened):
     from scipy import stats
 
@@ -378,7 +382,7 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     scale = math.sqrt(chi2 / dof) if widened else 1.0
     if weighted and widened:
         warnings.append(f"the misfit is larger than the measurement noise explains (reduced "
-                        f"chi-square {chi2 / dof:.3g}, p = {p_misfit:.2g}): a model term missing "
+                        f"chi-square {chi2 / dof:.3g}, p {_p(p_misfit)}): a model term missing "
                         f"or a systematic error in the records; intervals widened by "
                         f"sqrt(chi2/dof) = {scale:.3g}")
     if not weighted:

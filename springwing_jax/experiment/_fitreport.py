@@ -146,7 +146,8 @@ def markdown_report(record):
     misfit = (f"chi-square {record['chi2']:.4g} on {record['dof']} degrees of freedom (reduced "
               f"{record['reduced_chi2']:.4g}")
     if record["weighted"]:
-        misfit += f", p = {record['misfit_p_value']:.3g})"
+        p = record["misfit_p_value"]
+        misfit += f", p {'< 1e-16' if p < 1e-16 else f'= {p:.3g}'})"
         misfit += (f"; the misfit exceeds the measurement noise, and the intervals are widened "
                    f"by sqrt(chi2/dof) = {record['interval_scale']:.4g}." if record["widened"]
                    else "; the measurement noise explains the misfit: the intervals are the "
