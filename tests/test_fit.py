@@ -340,3 +340,54 @@ def test_recovers_friction():  # pragma: no cover - runs once the models declare
         assert p.ci95[0] < truth[name] < p.ci95[1], (name, p)
     friction = next(c for c in got.comparisons if c.without == "friction")
     assert friction.supported
+
+
+def _sweep_dataset(model, amps, freqs, magnitude, phase):
+    """A Dataset laid out as `springwing sweep` writes a dimensional steady-state sweep."""
+    drive = "motor_amplitude" if model == "series" else "torque_amplitude"
+    key = "gain" if model == "series" else "wing_amplitude"
+    dims = (drive, "frequency")
+    return xr.Dataset({key: (dims, magnitude), "phase": (dims, phase)},
+                      coords={drive: amps, "frequency": freqs},
+                      attrs={"model": model, "form": "dimensional", "analysis": "steady_state"})
+
+
+def test_measured_response_of_a_sweep():
+    """An engine-made sweep is read at its grid drives, without standard errors; the parallel
+    model's response is the wing amplitude per unit torque."""
+    amps, freqs = np.array([15.0, 30.0]), np.array([0.8, 1.0, 1.2])
+    g = np.arange(6.0).reshape(2, 3) + 1
+    r = ex.measured_response(_sweep_dataset("series", amps, freqs, g, -g / 10))
+    assert not r.weighted and r.n_trials == 6
+    np.testing.assert_allclose(r.amplitude, np.deg2rad([15, 15, 15, 30, 30, 30]))
+    np.testing.assert_allclose(r.magnitude, g.ravel())
+    assert r.source[0] == "15 deg, 0.8 Hz"
+    torques = np.array([0.01, 0.02])
+    r = ex.measured_response(_sweep_dataset("parallel", torques, freqs, g, -g / 10), "parallel")
+    np.testing.assert_allclose(r.magnitude, g.ravel() / np.repeat(torques, 3))
+    with pytest.raises(ex.FitError, match="other dimensions"):
+        ex.measured_response(_sweep_dataset("series", amps, freqs, g, -g / 10)
+                             .expand_dims(drag=[1e-3, 2e-3]))
+
+
+@pytest.mark.slow
+def test_parallel_engine_made_records_give_back_their_parameters():
+    """The parallel model (the wing's response to the applied torque), noise-free records
+    made by the engine: drag and loss to 1e-6 from 40% off."""
+    truth = dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1)
+    torques = np.repeat([0.02, 0.04, 0.06], 6)
+    freqs = np.tile(np.linspace(0.7, 1.3, 6), 3)
+    n = len(freqs)
+    model = sw.ParallelSpringWing(**{k: jnp.full(n, v) for k, v in truth.items()},
+                                  torque_amplitude=jnp.asarray(torques),
+                                  frequency=jnp.asarray(freqs))
+    r = jax.jit(jax.vmap(lambda m: sw.solve_point(m, FLOOR)))(model)
+    made = ex.MeasuredResponse("parallel", torques, freqs, np.asarray(r.wing_amplitude) / torques,
+                               np.asarray(r.phase), None, None,
+                               tuple(f"{t} N m, {f:.2f} Hz" for t, f in zip(torques, freqs)),
+                               torques, freqs)
+    got = ex.fit(made, dict(inertia=truth["inertia"], stiffness=truth["stiffness"]),
+                 dict(drag=1.5e-3, loss=0.06))
+    for name in ("drag", "loss"):
+        assert got.parameters[name].estimate == pytest.approx(truth[name], rel=1e-6)
+    assert {c.without for c in got.comparisons} == {"drag", "loss"}

@@ -42,7 +42,7 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
     """The work of `springwing fit` (the parameter flags arrive as `values`)."""
     from .._parameters import system_parameters
     from ..experiment import FitError, OutputError, fit, measured_response
-    from ..experiment._fit import FIT_CONFIG
+    from ..experiment._fit import FIT_CONFIG, declared_defaults
     from ..experiment._fitreport import fit_record, write_fit
     from ..experiment._output import check_output
     from ..sweep import open_results
@@ -62,8 +62,7 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
             raise UserError(f"--free: unknown parameter {k!r} of the {model} model (its "
                             f"parameters: {', '.join(names)})")
     declared = _rig_parameters()
-    defaults = {k: 0.0 for k in names if declared[k]["nonnegative"] and k not in
-                ("drag", "loss")}  # a term the rig may lack (a friction) is absent by default
+    defaults = declared_defaults(model)  # a term the rig may lack (a friction): its default
     for k in names:
         if k not in given and k not in defaults:
             raise UserError(f"{flag(k)} is required (the {'starting' if k in free_names else ''}"

@@ -36,6 +36,7 @@ Statistics at the optimum, from the weighted Jacobian `J` (in `u`):
   are lower with it.
 """
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -255,6 +256,14 @@ def _solve(problem, data, u0, rtol, atol, max_steps):
             sol.result == optx.RESULTS.successful, sol.stats["num_steps"])
 
 
+def declared_defaults(model):
+    """`{name: default}` of the rig parameters the model gives a default (a term the rig may
+    lack, such as a friction): a fit leaves them at it unless they are fixed or freed."""
+    cls = model_class(model, "dimensional")
+    return {f.name: f.default for f in dataclasses.fields(cls)
+            if f.name in system_parameters(model) and f.default is not dataclasses.MISSING}
+
+
 def _check_request(model, names, fixed, initial):
     for kind, values in (("fixed", fixed), ("initial", initial)):
         for k in values:
@@ -268,7 +277,8 @@ def _check_request(model, names, fixed, initial):
         raise FitError(f"{both[0]} is both fixed and free")
     if not initial:
         raise FitError("no free parameter")
-    missing = [k for k in names if k not in fixed and k not in initial]
+    missing = [k for k in names if k not in fixed and k not in initial
+               and k not in declared_defaults(model)]
     if missing:
         raise FitError(f"{missing[0]} is neither fixed nor free (give its value)")
     declared = parameters(model_class(model, "dimensional"))
@@ -325,7 +335,8 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     - `fixed`: `{name: value}` of the parameters held fixed (SI units).
     - `initial`: `{name: value}` of the free parameters' starting values (positive). Together
       the two name every parameter of the rig once (`system_parameters`), e.g. `inertia`,
-      `stiffness`, `drag`, `loss` (and any the model declares besides).
+      `stiffness`, `drag`, `loss`; one the model declares with a default (a term the rig may
+      lack) may be left out and keeps its default.
     - `config`: the engine's `SolverConfig` (default `FIT_CONFIG`, the floor resolution).
     - `compare_without`: the free parameters to drop in turn (fixed at zero) for the model
       comparison; default every free one that may be zero; `()` for none.
@@ -355,7 +366,7 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
             raise FitError(f"compare without {k!r}: not a free parameter")
         if not declared[k]["nonnegative"]:
             raise FitError(f"compare without {k!r}: {k} cannot be zero")
-    start = {**fixed, **initial}
+    start = {**declared_defaults(model), **fixed, **initial}
     problem = _Problem(model, names, config)
     free_idx = [names.index(k) for k in free]
     run = _run(problem, _data(response, names, start, free), free_idx, rtol, atol, max_steps)
