@@ -239,8 +239,8 @@ class _Problem(eqx.Module):
         res = jnp.concatenate([(log_mag - data.log_magnitude) / data.log_stderr,
                                _wrap(r.phase - data.phase) / data.phase_stderr])
         weight = jnp.concatenate([data.weight, data.weight])
-        # a trial the engine cannot solve rejects the step that led there
-        res = jnp.where(jnp.isfinite(res), res * weight, 1e6)
+        # a trial the engine cannot solve rejects the step that led there; padding is zero
+        res = jnp.where(weight == 0, 0.0, jnp.where(jnp.isfinite(res), res, 1e6))
         return res, (log_mag, r.phase, r.error_estimate, ok)
 
 
