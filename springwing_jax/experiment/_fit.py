@@ -122,7 +122,8 @@ class FitResult(eqx.Module):
     - `model`: `"series"` or `"parallel"`; `parameters`: `{name: ParameterEstimate}` for every
       parameter of the rig (the model's parameters but the drive), in the model's order;
       `free`: the names fitted.
-    - `correlation`: the correlation matrix of the free parameters' logarithms (rows as `free`).
+    - `correlation`: the correlation matrix of the free parameters (rows as `free`; the same for
+      their logarithms, a diagonal rescaling); NaN in the rows of undetermined ones.
     - `chi2`, `dof`, `reduced_chi2`: the misfit (in units of the noise where `weighted`);
       `misfit_p_value`: the chance that the noise alone gives a `chi2` at least this large.
     - `interval_scale`: the factor the intervals were widened by (1 when the noise explains the
