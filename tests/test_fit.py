@@ -391,3 +391,21 @@ def test_parallel_engine_made_records_give_back_their_parameters():
     for name in ("drag", "loss"):
         assert got.parameters[name].estimate == pytest.approx(truth[name], rel=1e-6)
     assert {c.without for c in got.comparisons} == {"drag", "loss"}
+
+
+@pytest.mark.parametrize("folder", [TRIALS, FRICTION_TRIALS], ids=["no_friction", "friction"])
+def test_standard_errors_are_the_noise(folder):
+    """Without the engine: the measured gains and phases against the scipy-made trials'
+    noise-free first harmonics (`truth.json`), in units of the standard errors `analyse`
+    measured, are unit normal: chi-square per degree of freedom within the 99% range of 60
+    degrees of freedom, and no single deviation beyond 4."""
+    truth = json.loads((folder / "truth.json").read_text())
+    result = ex.analyse(folder, rig(), OPTIONS, FMT, simulate=False)
+    z = []
+    for a in result.analyses:
+        ref = truth["response"][a.source]
+        z += [np.log(a.gain / ref["gain"]) / a.phase_stderr,
+              (a.phase - ref["phase"]) / a.phase_stderr]
+    z = np.asarray(z)
+    assert 0.6 < np.mean(z**2) < 1.5, np.mean(z**2)
+    assert np.max(np.abs(z)) < 4

@@ -18,7 +18,10 @@ refuses such a drive. Each drive (3 motor amplitudes x 10 frequencies) starts fr
 runs `SETTLE` seconds unrecorded, so the start-up transient has died out (a lab records a
 settled rig); then `DURATION` seconds are recorded at `RATE` with 20 us timestamp jitter, 0.03
 deg sensor noise and a 4096-count encoder, saved as milliseconds and counts (the format of
-`examples/trials/`), named `trial_A<deg>_f<Hz>.txt`, with `truth.json` of the parameters.
+`examples/trials/`), named `trial_A<deg>_f<Hz>.txt`, with `truth.json` of the parameters and
+of each trial's noise-free first harmonic (gain and phase of the wing relative to the motor over
+the recorded whole periods), against which the measured values and their standard errors are
+checked without the engine.
 """
 
 import argparse
@@ -99,7 +102,25 @@ def record(amp_deg, frequency, friction, rng):
         deg = np.rad2deg(angle) + rng.normal(0.0, NOISE, n)
         return np.round(deg / 360.0 * COUNTS_PER_REV).astype(int)
 
-    return np.c_[t_rec * 1e3, encoder(motor), encoder(wing)]
+    return np.c_[t_rec * 1e3, encoder(motor), encoder(wing)], first_harmonic(
+        pieces, amp_deg, frequency, SETTLE, SETTLE + t_rec[-1])
+
+
+def first_harmonic(pieces, amp_deg, frequency, t0, t1):
+    """`(gain, phase)` of the noise-free wing over the whole periods in `[t0, t1]`: the
+    least-squares `A sin(w t + psi)` (with an offset) on a fine grid, relative to the motor
+    `ph0 sin(w t)`."""
+    w = 2 * np.pi * frequency
+    periods = int(np.floor((t1 - t0) * frequency))
+    t = t0 + np.linspace(0.0, periods / frequency, periods * 400, endpoint=False)
+    wing = np.empty_like(t)
+    for a, b, sol in pieces:
+        inside = (t >= a) & (t <= b)
+        if inside.any():
+            wing[inside] = sol(t[inside])[0]
+    basis = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], axis=1)
+    (s, c, _), *_ = np.linalg.lstsq(basis, wing, rcond=None)
+    return float(np.hypot(s, c) / np.deg2rad(amp_deg)), float(np.arctan2(c, s))
 
 
 def write_set(folder, friction, seed):
@@ -107,16 +128,22 @@ def write_set(folder, friction, seed):
     for old in folder.glob("trial_*.txt"):
         old.unlink()
     rng = np.random.default_rng(seed)
+    response = {}
     for amp in AMPLITUDES:
         for f in FREQUENCIES:
             header = (f"# synthetic trial: motor {amp:g} deg at {f:g} Hz, settled {SETTLE:g} s; "
                       f"columns: time (ms), motor (counts), wing (counts), {COUNTS_PER_REV} "
                       "counts/rev")
-            np.savetxt(folder / f"trial_A{amp:g}_f{f:g}.txt", record(amp, f, friction, rng),
-                       fmt="%.3f %d %d", header=header, comments="")
+            name = f"trial_A{amp:g}_f{f:g}.txt"
+            rows, (gain, phase) = record(amp, f, friction, rng)
+            np.savetxt(folder / name, rows, fmt="%.3f %d %d", header=header, comments="")
+            response[name] = {"gain": gain, "phase": phase}
     truth = dict(inertia=INERTIA, stiffness=STIFFNESS, drag=DRAG, loss=LOSS, friction=friction,
                  seed=seed, settle=SETTLE, duration=DURATION, rate=RATE, jitter=JITTER,
-                 noise_deg=NOISE, counts_per_rev=COUNTS_PER_REV)
+                 noise_deg=NOISE, counts_per_rev=COUNTS_PER_REV,
+                 response_note="noise-free first harmonic of the wing relative to the motor over "
+                               "the recorded whole periods (least squares on a fine grid)",
+                 response=response)
     (folder / "truth.json").write_text(json.dumps(truth, indent=2) + "\n")
     print(f"wrote {len(AMPLITUDES) * len(FREQUENCIES)} trials to {folder}")
 
