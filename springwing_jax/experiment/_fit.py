@@ -367,6 +367,9 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
             raise FitError(f"compare without {k!r}: not a free parameter")
         if not declared[k]["nonnegative"]:
             raise FitError(f"compare without {k!r}: {k} cannot be zero")
+    if 2 * response.n_trials <= len(free):
+        raise FitError(f"{len(free)} free parameters need more than {len(free) / 2:g} trials "
+                       "(each gives a gain and a phase)")
     start = {**declared_defaults(model), **fixed, **initial}
     problem = _Problem(model, names, config)
     free_idx = [names.index(k) for k in free]
@@ -383,9 +386,6 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
     chi2 = float(res @ res)
     dof = m - k
     warnings = []
-    if dof <= 0:
-        raise FitError(f"{k} free parameters need more than {m // 2} trials (each gives a gain "
-                       "and a phase)")
     from scipy import stats
 
     weighted = response.weighted
