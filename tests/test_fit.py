@@ -273,7 +273,7 @@ def test_engine_made_records_give_back_their_parameters(analysed):
 @pytest.mark.slow
 def test_undeterminable_parameters_are_named(analysed):
     """The series rig's kinematics are unchanged when inertia, stiffness and drag are scaled
-    together (docs/model.md §3.1: only `K_hat`, `c` and `gamma` enter), so no records determine
+    together (docs/model.md §5.1: only `K_hat`, `c` and `gamma` enter), so no records determine
     all three: the fit names them and gives them no interval; the loss stays determined."""
     got = ex.fit(analysed[1], {}, dict(inertia=1.2e-2, stiffness=0.4, drag=1.1e-3, loss=0.09),
                  compare_without=())
