@@ -173,7 +173,7 @@ def solve_gathered(model: AbstractSpringWing, config: SolverConfig = SolverConfi
     # like points wastes least), then the others.
     order = jnp.argsort(jnp.where(need, want, config.max_substeps + 1), stable=True)
     order = jnp.concatenate([order, jnp.full(padded - n, order[0])]).astype(jnp.int32)
-    groups = (jnp.sum(need.astype(jnp.int32)) + group - 1) // group
+    groups = ((jnp.sum(need.astype(jnp.int32)) + group - 1) // group).astype(jnp.int32)
 
     def refine(m, s, r):
         return _refine(m, config, m.canonical(), s, r)[0]
