@@ -33,7 +33,8 @@ PACKAGE = ROOT / "springwing_jax"
 # dimensional series and non-dimensional parallel kinds (one jit(vmap) each), the CLI `point`
 # (degrees) and `resonance` against scipy, and `jax.jvp` of the dimensional series model
 # against the fixture's reference differences; last, the step response's rise periods against
-# a scipy transient on two series systems where 50% and 63% are crossed in different periods.
+# a scipy transient on two series systems where 50% and 63% are crossed in different periods;
+# then the accuracy tests (the step transient's substep rule, the gathered refinement, ...).
 FAST = [
     "tests/test_closed_forms.py::test_added_mass_inertia_paper_value",
     "tests/test_closed_forms.py::test_added_mass_inertia_is_the_cylinder_integral",
@@ -55,6 +56,8 @@ FAST = [
     "[dimensional-series]",
     "tests/test_step_rise.py::test_rise_periods_where_the_threshold_decides_the_count",
     "tests/test_accuracy.py::test_inaccurate_is_flagged",
+    "tests/test_corners.py::test_transient_substeps_meet_the_rule",
+    "tests/test_accuracy.py::test_gathered_refinement_equals_the_batch[series]",
     "tests/test_accuracy.py::"
     "test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution",
     *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
@@ -125,6 +128,12 @@ MUTANTS = [
     ("a refined point's substep from the batch's largest count, not its own", "_integrate.py",
      "h = (length / steps) / sub.astype(jnp.result_type(float))",
      "h = (length / steps) / jnp.maximum(sub, sub_all).astype(jnp.result_type(float))"),
+    ("the step transient's substeps ignore the point's rates", "dynamics/_step.py",
+     "substeps = jnp.clip(wanted, 1, max_substeps).astype(jnp.int32)",
+     "substeps = jnp.clip(0 * wanted, 1, max_substeps).astype(jnp.int32)"),
+    ("a gathered group's refined points not merged back", "_point.py",
+     "keep = need[idx]",
+     "keep = need[idx] & False"),
 ]
 
 

@@ -219,3 +219,28 @@ def test_gathered_refinement_equals_the_batch(kind):
     assert 0 < np.sum(r.steps > CONFIG.steps) < len(GRID)
     for name, a, b in zip(r.__dataclass_fields__, jax.tree.leaves(r), jax.tree.leaves(g)):
         assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+def test_corner_grid_through_the_sweep_command(kind, tmp_path, capsys):
+    """`springwing sweep sweeps/corners.toml` (and its parallel twin): 144 of 144 converged,
+    every stored value what `vmap(solve_point)` gives that point (rtol 1e-12; the chunks run
+    `solve_gathered`, exported and compiled with the engine's options)."""
+    from pathlib import Path
+
+    from helpers import cli
+
+    text = (Path(__file__).parents[1] / "sweeps" / "corners.toml").read_text()
+    assert 'model = "series"' in text
+    sweep = tmp_path / "corners.toml"
+    sweep.write_text(text.replace('model = "series"', f'model = "{kind}"'))
+    code, _, err = cli(["sweep", sweep, "--out", tmp_path / "corners.zarr", "--no-progress"],
+                       capsys)
+    assert code == 0, err
+    ds = sw.sweep.open_results(tmp_path / "corners.zarr")
+    assert int(ds.converged.sum()) == len(GRID)
+    _, _, r = solved(kind, "grid")
+    for name in ("efficiency", "phase", "forcing_amplitude", "error_estimate", "steps"):
+        stored = ds[name].values.reshape(-1)  # C order over (N, K_hat, gamma), as GRID
+        np.testing.assert_allclose(stored, getattr(r, name), rtol=1e-12, atol=0, err_msg=name)
