@@ -1,6 +1,6 @@
 """Accuracy everywhere in the domain: the corner grid, the error estimate against the truth.
 
-`python -m benchmarks.corners [--points 400] [--rounds 3] [--out FILE] [--grid-only]`
+`python -m benchmarks.corners [--points 400] [--rounds 3] [--out FILE] [--grid-only | --dynamics]`
 
 1. **The 144-point corner grid** (`N` in {0.05, 0.2, 1, 100, 1e3, 1e4} x `K_hat` in {0.01, 0.1,
    0.5, 3, 10, 50} x `gamma` in {0, 0.5, 2, 5}), both non-dimensional models, one
@@ -16,8 +16,14 @@
    phase and efficiency against the 4096-step solve; and, at the fixed 16-step floor, how well
    `error_estimate` predicts the true error (the ratio true / estimate).
 
-The references are the engine's own at a fine resolution (the independent scipy reference at
-the corners is `tests/reference/corners.json`, held by `tests/test_corners.py`). Prints JSON.
+3. **The flow orbit and the step response** (`--dynamics`) at the dimensional corners of
+   `tests/reference/corners.json`: converged points, errors against that scipy reference (the
+   flow orbit at zero speed, the steady amplitude before the step) and the step's per-period
+   amplitudes against the adaptive rtol-1e-10 transient.
+
+The references of parts 1 and 2 are the engine's own at a fine resolution (the independent
+scipy reference at the corners is `tests/reference/corners.json`, held by
+`tests/test_corners.py`). Prints JSON.
 """
 
 import argparse
@@ -30,9 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import springwing_jax as sw
-from springwing_jax._point import solve_gathered
 from springwing_jax._steady import status_message
-from springwing_jax.sweep._chunks import REFINE_GROUP
 
 KINDS = (sw.NondimensionalSeries, sw.NondimensionalParallel)
 FINE, FINER = 4096, 8192
@@ -82,6 +86,9 @@ def worst_errors(result, ref, ok):
 
 
 def corners(rounds):
+    from springwing_jax._point import solve_gathered
+    from springwing_jax.sweep._chunks import REFINE_GROUP
+
     out = {}
     n_, k_, g_ = corner_grid()
     for cls in KINDS:
@@ -151,6 +158,52 @@ def domain(n):
     return out
 
 
+def dynamics_corners(periods=6):
+    """The external-flow orbit (zero speed) and the step response (20% step) at the dimensional
+    corners of `tests/reference/corners.json` against its scipy reference (steady states) and
+    the adaptive rtol-1e-10 transient (per-period amplitudes)."""
+    from pathlib import Path
+
+    from springwing_jax import dynamics as dy
+    from springwing_jax.dynamics._step import STEP_TRANSIENT
+
+    path = Path(__file__).parents[1] / "tests" / "reference" / "corners.json"
+    points = [p for p in json.loads(path.read_text())["points"] if p["form"] == "dimensional"]
+    out = {}
+    for kind, cls in (("series", sw.SeriesSpringWing), ("parallel", sw.ParallelSpringWing)):
+        pts = [p for p in points if p["kind"] == kind]
+        model = cls(**{k: jnp.asarray([p["params"][k] for p in pts]) for k in pts[0]["params"]})
+        ref = {k: np.array([p["reference"][k] for p in pts])
+               for k in ("amplitude", "phase", "efficiency")}
+        flow = jax.jit(jax.vmap(lambda m: dy.flow_steady_state(
+            m, dy.Flow(jnp.zeros_like(m.inertia), jnp.ones_like(m.inertia)))))(model)
+
+        def step(config):
+            return jax.jit(jax.vmap(lambda m: dy.step_response(
+                m, amplitude_ratio=1.2, periods=periods, transient_config=config)))(model)
+
+        fixed, adaptive = step(STEP_TRANSIENT), step(dy.TransientConfig())
+        rel = lambda a, b: float(np.max(np.abs(np.asarray(a) / b - 1)))  # noqa: E731
+        out[kind] = dict(
+            points=len(pts),
+            flow_converged=int(np.sum(flow.converged)),
+            flow_amplitude=rel(flow.wing_amplitude, ref["amplitude"]),
+            flow_phase=float(np.max(np.abs(np.asarray(flow.phase) - ref["phase"]))),
+            flow_efficiency=rel(flow.efficiency, ref["efficiency"]),
+            # (absent before the flow orbit had an estimate: the old engine, run with
+            # `PYTHONPATH=OLD_TREE python benchmarks/corners.py --dynamics`)
+            flow_error_estimate_max=float(np.max(np.asarray(
+                getattr(flow, "error_estimate", np.nan)))),
+            step_converged=int(np.sum(fixed.converged)),
+            step_amplitude_before=rel(fixed.amplitude_before, ref["amplitude"]),
+            step_amplitudes_vs_adaptive=rel(fixed.amplitudes, np.asarray(adaptive.amplitudes)),
+            rise_periods_equal=bool(
+                np.array_equal(fixed.rise_periods_63, adaptive.rise_periods_63)
+                and np.array_equal(fixed.rise_periods_90, adaptive.rise_periods_90)),
+        )
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=400)
@@ -158,9 +211,15 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     parser.add_argument("--grid-only", action="store_true",
                         help="the corner grid (part 1) alone")
+    parser.add_argument("--dynamics", action="store_true",
+                        help="the flow orbit and the step response at the dimensional corners "
+                             "(part 3) alone")
     args = parser.parse_args(argv)
     if args.points <= 0 or args.rounds <= 0:
         parser.error("--points and --rounds must be positive")
+    if args.dynamics:
+        print(json.dumps(dict(dynamics=dynamics_corners()), indent=1))
+        return
     grid = corners(args.rounds)
     print(json.dumps(dict(corner_grid=grid), indent=1), flush=True)
     if args.grid_only:
