@@ -11,9 +11,18 @@ motor angle `m = D sin(tau)` (in units of `s`): forcing `= K (m + gamma m')`. Th
 model is driven by the torque `D sin(tau)` (in units of `I w^2 s`). `c = 1 / N_s` where `N_s` is
 the Weis-Fogh number built on the scale `s`.
 
+A Coulomb bearing friction `f` adds `mu sign(p')` to the left side, `mu = f / (I w^2 s)`
+(docs/model.md §2.5, §5.1). It is an optional term: with `friction = None` (the default of every
+model) no friction operation is traced at all. The half-period flow starts at a velocity
+reversal and, on an orbit with one reversal per half period, the wing moves one way all along
+it, so there `sign(p')` is the constant `direction = -sign(p0)` (`from_reversal`): the term is a
+constant torque on each half period, exact, with no smoothing.
+
 Working in this form keeps every integration well scaled (one period is `2 pi` long and angles
 are O(1)) whatever the dimensional units.
 """
+
+import dataclasses
 
 import equinox as eqx
 import jax
@@ -25,6 +34,8 @@ import jax.numpy as jnp
 ANGLE, VELOCITY, FOURIER_SIN, FOURIER_COS, WORK_AERO, WORK_MOTOR, WORK_STRUCT = range(7)
 SHOOTING_SIZE = 4
 STATE_SIZE = 7
+# With a friction term the observables pass carries its work as one more state, last.
+WORK_FRICTION = 7
 
 
 class CanonicalOscillator(eqx.Module):
@@ -37,6 +48,10 @@ class CanonicalOscillator(eqx.Module):
     - `drag`: non-dimensional drag `c` (-).
     - `drive`: drive amplitude `D`: motor angle (series) or torque (parallel), canonical units.
     - `series`: static; `True` for the series model, `False` for the parallel model.
+    - `friction`: Coulomb friction `mu` (canonical torque, `>= 0`), or `None` (default): no
+      friction term, nothing of it traced.
+    - `direction`: the sign of `p'` the friction opposes, `+-1`, constant over the integrated
+      half period (`from_reversal`); `None` (default) for `sign(p')` itself.
     """
 
     stiffness: jnp.ndarray
@@ -44,6 +59,49 @@ class CanonicalOscillator(eqx.Module):
     drag: jnp.ndarray
     drive: jnp.ndarray
     series: bool = eqx.field(static=True)
+    friction: jnp.ndarray | None = None
+    direction: jnp.ndarray | None = None
+
+    @property
+    def state_size(self):
+        """The number of states of the observables pass: `STATE_SIZE`, plus the friction work."""
+        return STATE_SIZE + (self.friction is not None)
+
+    def from_reversal(self, p0):
+        """This oscillator on the half period that starts at the velocity reversal `(p0, 0)`:
+        the wing travels from `p0` towards `-p0`, so the friction opposes `direction =
+        -sign(p0)` all along it (exact on an orbit with one reversal per half period, which
+        `sticking_margin` checks). Itself where there is no friction term."""
+        if self.friction is None:
+            return self
+        return dataclasses.replace(self, direction=-jnp.sign(p0))
+
+    def friction_torque(self, v):
+        """The Coulomb torque `mu sign(p')` (on the left side), with `direction` for the sign
+        where it is set."""
+        sign = jnp.sign(v) if self.direction is None else self.direction
+        return self.friction * sign
+
+    def without_friction(self):
+        return dataclasses.replace(self, friction=None, direction=None)
+
+    def sticking_margin(self, sc, p0):
+        """`d R - mu` at the reversal `(p0, 0)` at phase `sc` (canonical torque), `R` the
+        acceleration without the friction and `d = -sign(p0)` the direction the wing leaves
+        in: positive when the wing leaves the reversal that way (the net torque of everything
+        else exceeds the friction and points along `d`); zero or negative when the friction
+        holds it (it sticks), or when it would leave the other way: the one-reversal orbit is
+        then not the motion (docs/model.md §5.11)."""
+        rest = self.without_friction().acceleration(sc, p0, jnp.zeros_like(p0))
+        return -jnp.sign(p0) * rest - self.friction
+
+    def reversal_saltation(self, sc, p0):
+        """The velocity factor `(|R| - mu) / (|R| + mu)` of the saltation matrix
+        `diag(1, a+ / a-)` at the reversal `(p0, 0)`: `a-` and `a+` the accelerations just
+        before and after it, where the friction torque jumps by `2 mu` (docs/model.md §4.6)."""
+        d = -jnp.sign(p0)
+        rest = self.without_friction().acceleration(sc, p0, jnp.zeros_like(p0))
+        return (rest - self.friction * d) / (rest + self.friction * d)
 
     def with_drive(self, drive):
         return eqx.tree_at(lambda o: o.drive, self, drive)
@@ -83,8 +141,12 @@ class CanonicalOscillator(eqx.Module):
     def acceleration(self, sc, p, v):
         motor, aero, structural, elastic = self.torques(sc, p, v)
         if self.series:
-            return motor - aero
-        return motor - elastic - structural - aero
+            acc = motor - aero
+        else:
+            acc = motor - elastic - structural - aero
+        if self.friction is not None:
+            acc = acc - self.friction_torque(v)
+        return acc
 
     def motor_power(self, sc, p, v):
         """Actuator power: torque times MOTOR velocity (series) or wing velocity (parallel)."""
@@ -113,12 +175,16 @@ class CanonicalOscillator(eqx.Module):
         p, v = y[ANGLE], y[VELOCITY]
         sin, cos = sc
         out = (v, self.acceleration(sc, p, v), p * sin, p * cos)
-        if len(y) == STATE_SIZE:
+        if len(y) >= STATE_SIZE:
             out += (
                 self.drag * jnp.abs(v) ** 3,
                 self.motor_power(sc, p, v),
                 self.structural_power(sc, p, v),
             )
+            if self.friction is not None:
+                # The friction's power `mu sign(p') p'`: with the half period's `direction`,
+                # linear in the velocity, so the Runge-Kutta method keeps its order.
+                out += (self.friction_torque(v) * v,)
         return out
 
     def vector_field(self, tau, y, args=None):

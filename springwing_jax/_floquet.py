@@ -13,6 +13,14 @@ A perturbation of the orbit shrinks by `|rho|` per period, `rho` the multiplier 
 modulus; `settling_periods = ln 100 / (-ln |rho|)` periods shrink it a hundredfold. Liouville's
 formula gives `det M = exp(-integral (gamma K + 2 c |p'|) dtau)` over a period, a check used in
 the tests.
+
+A Coulomb friction makes the vector field jump at `p' = 0`, where the orbit starts and ends:
+its torque `mu sign(p')` has a zero derivative on either side (the variational equation is
+unchanged), and the crossing of the switching surface contributes the saltation matrix
+`S = diag(1, a+ / a-)` (`a-`, `a+` the accelerations just before and after the reversal;
+Aizerman and Gantmakher 1958, Leine and Nijmeijer 2004). With the half-wave symmetry the
+monodromy matrix is `(J S)^2`, so `J` here is the product `J S`, and Liouville's formula gains
+`(a+ / a-)^2` (docs/model.md §4.6).
 """
 
 import jax
@@ -60,15 +68,22 @@ def half_period_jacobian(osc, tau0, p0, steps):
     """`J = d(p, p')(tau0 + pi) / d(p, p')(tau0)` along the orbit from the reversal `(p0, 0)`.
 
     Integrates the variational equation with the orbit (`with_variations`: 6 states, the same
-    fixed-step Dormand-Prince 8 steps as the shooting).
+    fixed-step Dormand-Prince 8 steps as the shooting); with a friction term, times the
+    saltation at the start reversal.
     """
 
+    o = osc.from_reversal(p0)
+
     def orbit(sc, y):
-        return y[1], osc.acceleration(sc, y[0], y[1])
+        return y[1], o.acceleration(sc, y[0], y[1])
 
     y0 = (p0, jnp.zeros_like(p0)) + variations_start(p0)
-    y1 = integrate(with_variations(osc, orbit), tau0, y0, float(np.pi), steps, tableau())
-    return jacobian_of(y1)
+    y1 = integrate(with_variations(o, orbit), tau0, y0, float(np.pi), steps, tableau())
+    jac = jacobian_of(y1)
+    if o.friction is not None:
+        jac = jac * jnp.stack([jnp.ones_like(p0), o.reversal_saltation(
+            (jnp.sin(tau0), jnp.cos(tau0)), p0)])[None, :]
+    return jac
 
 
 def multipliers_from_half_jacobian(jac):

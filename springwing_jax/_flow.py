@@ -11,7 +11,7 @@ import functools
 import jax.numpy as jnp
 import numpy as np
 
-from ._canonical import FOURIER_COS, FOURIER_SIN, SHOOTING_SIZE, STATE_SIZE
+from ._canonical import FOURIER_COS, FOURIER_SIN, SHOOTING_SIZE
 from ._integrate import integrate, tableau_from_diffrax
 
 
@@ -36,14 +36,18 @@ def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
     - `osc`: a `CanonicalOscillator`.
     - `tau0`, `p0`: drive phase and wing angle of the starting velocity reversal.
     - `steps`: Runge-Kutta steps over the half period.
-    - `observables`: also integrate the work states (`STATE_SIZE` states instead of
+    - `observables`: also integrate the work states (`osc.state_size` states instead of
       `SHOOTING_SIZE`).
     - `save_nodes`: also return the state at every node.
+
+    A friction term is integrated with the direction of travel from `(p0, 0)`
+    (`CanonicalOscillator.from_reversal`).
 
     **Returns:** the final state (a tuple of scalars, layout of `_canonical.py`), and the nodes
     if `save_nodes`.
     """
-    size = STATE_SIZE if observables else SHOOTING_SIZE
+    osc = osc.from_reversal(p0)
+    size = osc.state_size if observables else SHOOTING_SIZE
     zero = jnp.zeros_like(p0)
     y0 = (p0,) + (zero,) * (size - 1)
     return integrate(osc.rates, tau0, y0, float(np.pi), steps, tableau(), save_nodes=save_nodes)

@@ -7,11 +7,13 @@ RECTIFIED motor work has kinks where the motor power changes sign and has its ow
 (`_rectified.py`).
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._canonical import ANGLE, STATE_SIZE, VELOCITY, WORK_AERO, WORK_MOTOR, WORK_STRUCT
+from ._canonical import ANGLE, VELOCITY, WORK_AERO, WORK_FRICTION, WORK_MOTOR, WORK_STRUCT
 from ._floquet import jacobian_of, variations_start, with_variations
 from ._flow import first_harmonic, half_period, tableau
 from ._integrate import Refined, integrate, steps_of
@@ -28,7 +30,12 @@ class PeriodObservables(eqx.Module):
 
     Works are in units of `I w^2 s^2` (s the canonical angle scale); their ratios are unitless.
     `half_jacobian` is the half-period Jacobian `d(p, p')(tau0 + pi) / d(p, p')(tau0)` of the
-    orbit, whose eigenvalues give its Floquet multipliers (`_floquet.py`).
+    orbit, whose eigenvalues give its Floquet multipliers (`_floquet.py`); with a friction
+    term it includes the saltation at the start reversal. `work_friction` is the Coulomb
+    friction's work, `None` where the oscillator has no friction term. `min_travel` is the
+    smallest `direction * p'` at the nodes relative to the largest `|p'|` (`None` without
+    friction, or at a refined resolution, which saves no nodes): negative where the wing
+    reverses inside a half period.
     """
 
     amplitude: jnp.ndarray
@@ -39,6 +46,14 @@ class PeriodObservables(eqx.Module):
     work_motor_positive: jnp.ndarray
     half_jacobian: jnp.ndarray
     work_motor_net_hermite: jnp.ndarray
+    work_friction: jnp.ndarray | None = None
+    min_travel: jnp.ndarray | None = None
+
+    def _dissipated(self):
+        out = self.work_aero + self.work_structural
+        if self.work_friction is not None:
+            out = out + self.work_friction
+        return out
 
     @property
     def efficiency(self):
@@ -47,8 +62,12 @@ class PeriodObservables(eqx.Module):
 
     @property
     def energy_residual(self):
-        """`(W_motor_net - W_aero - W_struct) / W_motor_net`: zero on an exact steady period."""
-        return (self.work_motor_net - self.work_aero - self.work_structural) / self.work_motor_net
+        """`(W_motor_net - W_aero - W_struct [- W_friction]) / W_motor_net`: zero on an exact
+        steady period."""
+        if self.work_friction is None:
+            return (self.work_motor_net - self.work_aero - self.work_structural) / (
+                self.work_motor_net)
+        return (self.work_motor_net - self._dissipated()) / self.work_motor_net
 
     @property
     def quadrature_residual(self):
@@ -63,8 +82,11 @@ class PeriodObservables(eqx.Module):
         scale of the power integrated (relative to the net work, as `energy_residual` is, a
         nearly undamped wing's balance would measure the cancellation in its tiny net work,
         not the integration's error; docs/model.md §5.10). NaN or inf where not finite."""
-        balance = (self.work_motor_net - self.work_aero - self.work_structural) / (
-            self.work_motor_positive)
+        if self.work_friction is None:
+            balance = (self.work_motor_net - self.work_aero - self.work_structural) / (
+                self.work_motor_positive)
+        else:
+            balance = (self.work_motor_net - self._dissipated()) / self.work_motor_positive
         return jnp.maximum(jnp.abs(balance), jnp.abs(self.quadrature_residual))
 
 
@@ -82,9 +104,9 @@ def period_observables(ss, steps):
     The observables' states and the variational equation of the Floquet analysis are one
     integration (one scan to trace and compile instead of two).
     """
-    osc = ss.oscillator
     p0 = ss.angle_start
-    y0 = (p0,) + (jnp.zeros_like(p0),) * (STATE_SIZE - 1) + variations_start(p0)
+    osc = ss.oscillator.from_reversal(p0)
+    y0 = (p0,) + (jnp.zeros_like(p0),) * (osc.state_size - 1) + variations_start(p0)
     if isinstance(steps, Refined):
         # No nodes at a refined resolution: the rectified work and its check are summed
         # substep by substep.
@@ -96,6 +118,15 @@ def period_observables(ss, steps):
                               float(np.pi), steps, tableau(), save_nodes=_SAVED_NODES)
         positive, net_hermite = rectified_and_net_work(osc, ss.phase_start, nodes)
     alpha, beta = first_harmonic(y1)
+    jac = jacobian_of(y1)
+    friction = travel = None
+    if osc.friction is not None:
+        friction = 2 * y1[WORK_FRICTION]
+        sc0 = (jnp.sin(ss.phase_start), jnp.cos(ss.phase_start))
+        jac = jac * jnp.stack([jnp.ones_like(p0), osc.reversal_saltation(sc0, p0)])[None, :]
+        if not isinstance(steps, Refined):
+            v = osc.direction * nodes[VELOCITY]
+            travel = jnp.min(v) / jnp.max(jnp.abs(v))
     return PeriodObservables(
         amplitude=jnp.sqrt(alpha**2 + beta**2),
         phase=jnp.arctan2(beta, alpha),
@@ -103,8 +134,10 @@ def period_observables(ss, steps):
         work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR],
         work_motor_positive=2 * positive,
-        half_jacobian=jacobian_of(y1),
+        half_jacobian=jac,
         work_motor_net_hermite=2 * net_hermite,
+        work_friction=friction,
+        min_travel=travel,
     )
 
 
@@ -113,7 +146,8 @@ def period_timeseries(ss, steps):
 
     **Returns:** a dict of arrays of length `2 * steps + 1` (canonical units): `tau`, `angle`,
     `velocity`, `acceleration`, and torques `aero`, `inertial`, `elastic`, `structural`, `motor`
-    (docs/model.md §4), plus `motor_power`.
+    (docs/model.md §4), plus `motor_power`, and `friction` (the Coulomb torque `mu sign(p')`,
+    as the direction of travel of each half period gives it) where the oscillator has one.
     """
     osc = ss.oscillator
     _, nodes = half_period(osc, ss.phase_start, ss.angle_start, steps, save_nodes=True)
@@ -123,6 +157,14 @@ def period_timeseries(ss, steps):
     v = jnp.concatenate([nodes[VELOCITY], -nodes[VELOCITY][1:]])
     sc = (jnp.sin(tau), jnp.cos(tau))
     motor, aero, structural, elastic = osc.torques(sc, p, v)
+    extra = {}
+    if osc.friction is not None:
+        # The first half period's direction of travel, reversed on the mirrored second half.
+        d = osc.from_reversal(ss.angle_start).direction
+        n = steps_of(steps)
+        direction = jnp.concatenate([jnp.full((n + 1,), d), jnp.full((n,), -d)])
+        osc = dataclasses.replace(osc, direction=direction)
+        extra = dict(friction=osc.friction_torque(v))
     acc = osc.acceleration(sc, p, v)
     return dict(
         tau=tau,
@@ -135,4 +177,5 @@ def period_timeseries(ss, steps):
         structural=structural,
         motor=motor,
         motor_power=osc.motor_power(sc, p, v),
+        **extra,
     )

@@ -58,8 +58,11 @@ class PointResult(eqx.Module):
         "J", "net motor work per period", nondimensional_unit=WORK_UNIT)
     work_motor_positive: Float[Array, "*batch"] = observable(
         "J", "rectified positive motor work per period", nondimensional_unit=WORK_UNIT)
+    work_friction: Float[Array, "*batch"] = observable(
+        "J", "work of the Coulomb bearing friction per period (0 without friction)",
+        nondimensional_unit=WORK_UNIT)
     energy_residual: Float[Array, "*batch"] = observable(
-        "1", "(W_motor_net - W_aero - W_struct) / W_motor_net")
+        "1", "(W_motor_net - W_aero - W_struct - W_friction) / W_motor_net")
     floquet_modulus: Float[Array, "*batch"] = observable(
         "1", "largest Floquet multiplier modulus |rho| of the orbit (a perturbation shrinks by "
         "|rho| per period; >= 1 is flagged as not converged)")
@@ -132,6 +135,10 @@ def _benign(ss):
                                   s.oscillator.drive, s.phase_start, s.angle_start), ss, new)
 
 
+# The smallest `direction * p' / max |p'|` at the nodes of a half period accepted as travel in
+# one direction: the end nodes are reversals, where `p'` is zero to the solve's tolerance.
+_TRAVEL_TOL = -1e-6
+
 # The a priori resolution rule (docs/model.md §5.10): a step `h` (drive-phase units) may be at
 # most `_STEP_RATE / rate` for the point's fastest rate `max(gamma K, 2 c A, 2 sqrt(K))`.
 _STEP_RATE = 1.5
@@ -140,7 +147,8 @@ _STEP_RATE = 1.5
 def _fastest_rate(osc, amplitude):
     """The point's fastest rate per unit drive phase: structural damping `gamma K`, the drag's
     linearisation `2 c A` at the orbit's amplitude `A`, and twice the spring's `sqrt(K)` (an
-    oscillation must be resolved, not only kept stable)."""
+    oscillation must be resolved, not only kept stable). A Coulomb friction adds none: on each
+    half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10)."""
     return jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
                        2 * jnp.sqrt(osc.stiffness))
 
@@ -201,6 +209,10 @@ def _refine(model, config, osc, ss, result):
         raw, ss, x, sub, ok = carry
         want = jnp.where(ok, sub, _substeps_needed(osc, config, raw, amplitude_of(raw), sub))
         need = ~ok & (want > sub)
+        if osc.friction is not None:
+            # Sticking is a property of the motion, not of the resolution: a finer solve would
+            # find the same one-reversal orbit and lose the node check that flagged it.
+            need = need & (raw.status != Status.sticking)
 
         # Rematerialised in reverse mode: a `cond` keeps the residuals of both branches, so the
         # refined solve's would be allocated (at `max_substeps`) even where it is skipped.
@@ -241,6 +253,11 @@ def _result(model, config, ss, obs, substeps):
     modulus = floquet_modulus(obs.half_jacobian)
     status = Status.where((ss.status == Status.converged) & ~(modulus < 1), Status.unstable,
                           ss.status)
+    if obs.min_travel is not None:
+        # A velocity reversal inside the half period: the constant friction direction the orbit
+        # was integrated with is wrong there (docs/model.md §5.11).
+        status = Status.where((status == Status.converged) & ~(obs.min_travel > _TRAVEL_TOL),
+                              Status.sticking, status)
     converged = status == Status.converged
     values = dict(
         wing_amplitude=scale * obs.amplitude,
@@ -254,6 +271,8 @@ def _result(model, config, ss, obs, substeps):
         work_structural=work * obs.work_structural,
         work_motor_net=work * obs.work_motor_net,
         work_motor_positive=work * obs.work_motor_positive,
+        work_friction=(jnp.zeros_like(obs.amplitude) if obs.work_friction is None
+                       else work * obs.work_friction),
         energy_residual=obs.energy_residual,
         floquet_modulus=modulus,
         settling_periods=settling_periods(modulus),
@@ -273,7 +292,8 @@ def _result(model, config, ss, obs, substeps):
 # The observables a point that is not converged reports as NaN.
 _OBSERVED = ("wing_amplitude", "phase", "gain", "efficiency", "weis_fogh", "reduced_stiffness",
              "forcing_amplitude", "work_aero", "work_structural", "work_motor_net",
-             "work_motor_positive", "energy_residual", "floquet_modulus", "settling_periods")
+             "work_motor_positive", "work_friction", "energy_residual", "floquet_modulus",
+             "settling_periods")
 
 
 def point_timeseries(model: AbstractSpringWing,
@@ -282,6 +302,7 @@ def point_timeseries(model: AbstractSpringWing,
 
     **Returns:** a dict: `time` (s; drive-phase `tau` for non-dimensional points), `angle` (rad),
     `velocity`, `acceleration`, torques `aero`, `inertial`, `elastic`, `structural`, `motor`
+    (and `friction`, the Coulomb torque `f sign(th')`, for a model with friction)
     (N m for dimensional points, in units of `I w^2 th0` otherwise), `motor_power`.
     """
     _, ss, substeps = _solve(model, config)
@@ -305,8 +326,9 @@ def point_timeseries(model: AbstractSpringWing,
         acceleration=ts["acceleration"] * scale * w**2,
         motor_power=ts["motor_power"] * torque_unit * scale * w,
     )
-    for name in ("aero", "inertial", "elastic", "structural", "motor"):
-        out[name] = ts[name] * torque_unit
+    for name in ("aero", "inertial", "elastic", "structural", "motor", "friction"):
+        if name in ts:
+            out[name] = ts[name] * torque_unit
     return jax.tree.map(lambda x: jnp.where(ss.converged, x, jnp.nan), out)
 
 

@@ -21,8 +21,14 @@ from ._canonical import ANGLE, SHOOTING_SIZE, VELOCITY
 from ._flow import first_harmonic, half_period, tableau
 from ._integrate import integrate
 
-# The oscillator's inexact fields, in the order a tangent may carry them.
-FIELDS = ("stiffness", "loss", "drag", "drive")
+# The oscillator's inexact fields, in the order a tangent may carry them (`friction` only where
+# the oscillator has the term: `present_fields`).
+FIELDS = ("stiffness", "loss", "drag", "drive", "friction")
+
+
+def present_fields(osc, fields=FIELDS):
+    """The `fields` that `osc` has (an optional term's is `None` where it is absent)."""
+    return tuple(f for f in fields if getattr(osc, f) is not None)
 
 
 def residual_of_end(x, y_end, solve_drive):
@@ -61,8 +67,9 @@ def residual_jacobians(osc, x, steps, solve_drive, fields=FIELDS):
     small batch axis of their own, and W4's gradient was 1.2x slower with it
     (benchmarks/README.md, round 10).
     """
-    o = _with_unknowns(osc, x, solve_drive)
-    fields = tuple(f for f in fields if not (solve_drive and f == "drive"))
+    # The friction's direction is `-sign(p0)`, constant where the derivative is taken.
+    o = _with_unknowns(osc, x, solve_drive).from_reversal(x[1])
+    fields = tuple(f for f in present_fields(o, fields) if not (solve_drive and f == "drive"))
     columns = ("tau0", "p0") + (("drive",) if solve_drive else ()) + fields
     m = SHOOTING_SIZE
 

@@ -35,7 +35,7 @@ from jax.custom_derivatives import SymbolicZero
 
 from ._canonical import CanonicalOscillator
 from ._integrate import Refined
-from ._residual import FIELDS, residual, residual_jacobians
+from ._residual import present_fields, residual, residual_jacobians
 from ._tracing import anchor, carried_like
 from .models._base import require_point
 
@@ -58,6 +58,11 @@ class Status(eqx.Enumeration):
     inaccurate = (
         "the steady state could not be computed to the claimed accuracy: its error estimate "
         "stayed above `accuracy` at the finest resolution (`max_substeps`)"
+    )
+    sticking = (
+        "the bearing friction holds the wing at its velocity reversals (the net torque there is "
+        "below the friction): the steady motion sticks for a while each half stroke, and the "
+        "one-reversal orbit the solver computes is not it"
     )
 
 
@@ -151,6 +156,8 @@ def _harmonic_balance(osc, solve_drive):
     With `p = G sin(tau + psi)` the drag's first harmonic is `(8 c G / 3 pi) p'`, so the
     linearised impedance is `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi)`.
     """
+    if osc.friction is not None:
+        return _harmonic_balance_friction(osc, solve_drive)
     unit_force = osc.drive_unit_forcing()
     beta = 8 * osc.drag / (3 * jnp.pi)
     detuning = osc.stiffness - 1
@@ -171,6 +178,37 @@ def _harmonic_balance(osc, solve_drive):
             dg = 2 * gain * (detuning**2 + damping**2) + 2 * gain**2 * damping * beta
             gain = gain - g / jnp.where(dg > 0, dg, 1.0)
         z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta * gain)
+    psi = jnp.angle(unit_force / z)
+    return jnp.pi / 2 - psi, gain, drive
+
+
+def _harmonic_balance_friction(osc, solve_drive):
+    """`_harmonic_balance` with a Coulomb friction `mu`, whose first harmonic on
+    `p = G sin(tau + psi)` is `(4 mu / (pi G)) p'`: `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi
+    + 4 mu / (pi G))`. For a given drive `|G Z(G)| = |F|` is solved by Newton on
+    `g(G) = G^2 (K - 1)^2 + (gamma K G + beta G^2 + phi)^2 - F^2`, `phi = 4 mu / pi`, convex and
+    increasing for `G > 0`, from the upper bound without friction (a drive too weak to move
+    the wing, `F <= phi`, gives a poor start; such a point sticks and is flagged)."""
+    unit_force = osc.drive_unit_forcing()
+    beta = 8 * osc.drag / (3 * jnp.pi)
+    phi = 4 * osc.friction / jnp.pi
+    detuning = osc.stiffness - 1
+    damping0 = osc.loss * osc.stiffness
+    if solve_drive:
+        z = jax.lax.complex(detuning, damping0 + beta + phi)
+        gain, drive = jnp.ones_like(osc.drag), jnp.abs(z) / jnp.abs(unit_force)
+    else:
+        drive = osc.drive
+        force = drive * jnp.abs(unit_force)
+        upper_linear = force / jnp.sqrt(detuning**2 + damping0**2 + 1e-300)
+        upper_drag = jnp.sqrt(force / jnp.maximum(beta, 1e-300))
+        gain = jnp.minimum(upper_linear, upper_drag)
+        for _ in range(30):
+            q = damping0 * gain + beta * gain**2 + phi
+            g = gain**2 * detuning**2 + q**2 - force**2
+            dg = 2 * gain * detuning**2 + 2 * q * (damping0 + 2 * beta * gain)
+            gain = jnp.maximum(gain - g / jnp.where(dg > 0, dg, 1.0), 1e-3 * gain)
+        z = jax.lax.complex(detuning, damping0 + beta * gain + phi / gain)
     psi = jnp.angle(unit_force / z)
     return jnp.pi / 2 - psi, gain, drive
 
@@ -338,7 +376,8 @@ def _shoot_jvp(config, solve_drive, primals, tangents):
 
 def _root_tangent(osc, dosc, x, steps, solve_drive, refining):
     """`dx = -J^-1 (dr/dosc) dosc` at the root `x` at the resolution `steps`."""
-    live = tuple(f for f in FIELDS if not isinstance(getattr(dosc, f), SymbolicZero))
+    live = tuple(f for f in present_fields(osc)
+                 if not isinstance(getattr(dosc, f), SymbolicZero))
     jac, columns = residual_jacobians(osc, x, steps, solve_drive, live)
     if refining:
         # A point that fails at the floor resolution and is re-solved finer: its discarded
@@ -401,6 +440,12 @@ def _steady_state_of(osc, config, solve_drive, shot):
     status = Status.where(finite, Status.where(ok, Status.converged, Status.not_converged),
                           Status.non_finite)
     solved = osc.with_drive(x[2]) if solve_drive else osc
+    if osc.friction is not None:
+        # The orbit assumes the wing leaves each reversal in the direction it travels; where
+        # the friction holds it there instead, the orbit is not the motion (docs/model.md §5.11).
+        margin = solved.sticking_margin((jnp.sin(x[0]), jnp.cos(x[0])), x[1])
+        status = Status.where((status == Status.converged) & ~(margin > 0), Status.sticking,
+                              status)
     return SteadyState(
         oscillator=solved,
         phase_start=x[0],

@@ -16,16 +16,26 @@ from jaxtyping import ArrayLike, Real
 _KEY = "springwing_parameter"
 
 
-def parameter(unit, description, *, nonnegative=False):
+def parameter(unit, description, *, nonnegative=False, optional=False):
     """An `eqx.field` declaring a model parameter: its SI `unit` (angles in rad), a one-line
     `description`, and whether it may be zero (`nonnegative`; otherwise it must be positive).
-    Every parameter must be finite."""
+    Every parameter must be finite.
+
+    An `optional` parameter is keyword-only and defaults to `None`: the term it sets is then
+    absent from the model's equation, statically (`None` is no leaf of the pytree, so a model
+    without it traces and compiles to the program it had before the term existed), where an
+    explicit value, zero included, puts the term in. The CLI and sweep files may leave it out.
+    """
+    if optional:
+        return eqx.field(default=None, kw_only=True, metadata={_KEY: dict(
+            unit=unit, description=description, nonnegative=nonnegative, optional=True)})
     return eqx.field(metadata={_KEY: dict(unit=unit, description=description,
-                                          nonnegative=nonnegative)})
+                                          nonnegative=nonnegative, optional=False)})
 
 
 def parameters(model):
-    """`{name: {"unit", "description", "nonnegative"}}` of a model class or instance, in order."""
+    """`{name: {"unit", "description", "nonnegative", "optional"}}` of a model class or
+    instance, in order."""
     cls = model if isinstance(model, type) else type(model)
     return {f.name: f.metadata[_KEY] for f in dataclasses.fields(cls) if _KEY in f.metadata}
 
@@ -103,6 +113,8 @@ class AbstractSpringWing(eqx.Module):
 
     def __check_init__(self):
         for name, meta in parameters(self).items():
+            if meta["optional"] and getattr(self, name) is None:
+                continue
             check_field(name, getattr(self, name), positive=not meta["nonnegative"],
                         nonnegative=meta["nonnegative"])
 
@@ -113,7 +125,8 @@ class AbstractSpringWing(eqx.Module):
 
 class AbstractDimensional(AbstractSpringWing):
     """A dimensional system: inertia, spring, drag and loss (SI units), plus the drive that each
-    subclass adds (its amplitude, then `frequency` in Hz, `w = 2 pi f`)."""
+    subclass adds (its amplitude, then `frequency` in Hz, `w = 2 pi f`), and the keyword-only
+    Coulomb `friction` (N m; default `None`, no friction term; docs/model.md §2.5)."""
 
     inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
     stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
@@ -121,6 +134,9 @@ class AbstractDimensional(AbstractSpringWing):
         "N m s^2", "drag torque coefficient Gamma", nonnegative=True)
     loss: Real[ArrayLike, "*batch"] = parameter(
         "1", "structural loss factor gamma", nonnegative=True)
+    friction: Real[ArrayLike, "*batch"] | None = parameter(
+        "N m", "Coulomb bearing friction torque f (a torque -f sign(th') on the wing)",
+        nonnegative=True, optional=True)
 
     dimensional = True
 
@@ -128,3 +144,10 @@ class AbstractDimensional(AbstractSpringWing):
     def omega(self):
         """Angular drive frequency `w = 2 pi f` (rad/s)."""
         return 2 * jnp.pi * self.frequency
+
+    def canonical_friction(self):
+        """The friction in canonical units, `f / (I w^2 s)` (docs/model.md eq. (M13)), or
+        `None` where the model has no friction term."""
+        if self.friction is None:
+            return None
+        return self.friction / (self.inertia * self.omega**2 * self.angle_scale())

@@ -1,7 +1,9 @@
 """Non-dimensional operating points `(N, K_hat, gamma)` (docs/model.md eq. (M3)).
 
-`q'' + K q + gamma K q' + (1/N) |q'| q' = T_hat(tau)` with `q = th / th0`. The wing amplitude is
-1 by construction and the forcing amplitude is the unknown that makes it so.
+`q'' + K q + gamma K q' + (1/N) |q'| q' [+ F_hat sign(q')] = T_hat(tau)` with `q = th / th0`. The
+wing amplitude is 1 by construction and the forcing amplitude is the unknown that makes it so.
+The keyword-only `reduced_friction` `F_hat = f / (I w^2 th0)` is the Coulomb friction's group
+(docs/model.md §3.1); default `None`, no friction term.
 """
 
 import jax.numpy as jnp
@@ -17,6 +19,8 @@ class _AbstractNondimensional(AbstractSpringWing):
         "1", "reduced stiffness K_hat = k / (I w^2)")
     loss: Real[ArrayLike, "*batch"] = parameter(
         "1", "structural loss factor gamma", nonnegative=True)
+    reduced_friction: Real[ArrayLike, "*batch"] | None = parameter(
+        "1", "reduced Coulomb friction F_hat = f / (I w^2 th0)", nonnegative=True, optional=True)
 
     dimensional = False
 
@@ -28,8 +32,11 @@ class _AbstractNondimensional(AbstractSpringWing):
 
     def canonical(self):
         k = jnp.asarray(self.reduced_stiffness, dtype=float)
+        friction = (None if self.reduced_friction is None
+                    else jnp.asarray(self.reduced_friction, float))
         return CanonicalOscillator(
-            k, jnp.asarray(self.loss, float), 1 / self.weis_fogh, jnp.ones_like(k), self.series
+            k, jnp.asarray(self.loss, float), 1 / self.weis_fogh, jnp.ones_like(k), self.series,
+            friction=friction,
         )
 
 

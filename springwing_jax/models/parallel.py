@@ -13,7 +13,9 @@ class ParallelSpringWing(AbstractDimensional):
     `I th'' + k th + (gamma k / w) th' + Gamma |th'| th' = T0 sin(w t)`.
 
     **Fields** (SI units): `inertia` (kg m^2), `stiffness` (N m/rad), `drag` (N m s^2),
-    `loss` (-), `torque_amplitude` `T0` (N m), `frequency` (Hz).
+    `loss` (-), `torque_amplitude` `T0` (N m), `frequency` (Hz); keyword-only `friction` `f`
+    (N m), a Coulomb torque `f sign(th')` added to the left side (default `None`: no friction
+    term; docs/model.md §2.5).
 
     The canonical angle scale is `s = T0 / (I w^2)`, the angle a free inertia reaches.
     """
@@ -33,4 +35,5 @@ class ParallelSpringWing(AbstractDimensional):
     def canonical(self):
         k_hat = self.stiffness / (self.inertia * self.omega**2)
         c = self.drag * self.angle_scale() / self.inertia
-        return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=False)
+        return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=False,
+                                   friction=self.canonical_friction())

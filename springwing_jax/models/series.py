@@ -20,6 +20,8 @@ class SeriesSpringWing(AbstractDimensional):
     - `loss`: structural loss factor `gamma` (-).
     - `motor_amplitude`: motor angle amplitude `ph0` (rad).
     - `frequency`: drive frequency `f` (Hz), `w = 2 pi f`.
+    - `friction` (keyword-only): Coulomb bearing friction `f` (N m), a torque `-f sign(th')`
+      on the wing added to the left side; default `None`, no friction term (docs/model.md §2.5).
     """
 
     motor_amplitude: Real[ArrayLike, "*batch"] = parameter("rad", "motor angle amplitude ph0")
@@ -37,4 +39,5 @@ class SeriesSpringWing(AbstractDimensional):
     def canonical(self):
         k_hat = self.stiffness / (self.inertia * self.omega**2)
         c = self.drag * self.motor_amplitude / self.inertia
-        return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=True)
+        return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=True,
+                                   friction=self.canonical_friction())
