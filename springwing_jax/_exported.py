@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._observable import as_array, observables
-from ._parameters import make_model, model_class, parameter_names
+from ._parameters import given_names, make_model, model_class, parameter_names
 from ._point import PointResult, solve_point
 from ._steady import SolverConfig
 
@@ -27,8 +27,8 @@ def outputs(model, form):
     return tuple(observables(PointResult, model_class(model, form)))
 
 
-def _flat_point(model, form, config):
-    names = parameter_names(model, form)
+def _flat_point(model, form, config, names=None):
+    names = parameter_names(model, form) if names is None else names
     keys = outputs(model, form)
 
     def run(x):
@@ -95,12 +95,17 @@ def exported_point(model, form, config=SolverConfig(), cache_dir=None):
 
     Values must already be validated (`make_model` on the concrete values does that).
     """
-    fn, n = _flat_point(model, form, config)
-    call = _cached("point", fn, n, (model, form, *config.to_dict().values()), cache_dir)
-    names = parameter_names(model, form)
+    calls = {}
 
     def point(values):
-        return dict(zip(outputs(model, form), _floats(call(_vector(values, names)))))
+        # A system with an optional parameter (a friction) is another function, keyed by it.
+        names = given_names(model, form, values)
+        if names not in calls:
+            fn, n = _flat_point(model, form, config, names)
+            optional = names[len(parameter_names(model, form)):]
+            calls[names] = _cached("point", fn, n, (model, form, *optional,
+                                                    *config.to_dict().values()), cache_dir)
+        return dict(zip(outputs(model, form), _floats(calls[names](_vector(values, names)))))
 
     return point
 

@@ -54,26 +54,44 @@ def model_class(model, form):
 
 
 def parameter_names(model, form):
-    """The parameters that define a `(model, form)` system, in order."""
-    return tuple(parameters(model_class(model, form)))
+    """The parameters that define a `(model, form)` system, in order (the optional ones, such as
+    `friction`, are not among them: `optional_parameter_names`)."""
+    return tuple(name for name, meta in parameters(model_class(model, form)).items()
+                 if not meta["optional"])
+
+
+def optional_parameter_names(model, form):
+    """The optional parameters of a `(model, form)` system (`friction` or `reduced_friction`):
+    a term of the equation that is absent where the parameter is not given."""
+    return tuple(name for name, meta in parameters(model_class(model, form)).items()
+                 if meta["optional"])
+
+
+def given_names(model, form, values):
+    """`parameter_names` plus the optional parameters present in `values`, in order: the inputs
+    of a system built from `values`."""
+    optional = optional_parameter_names(model, form)
+    return parameter_names(model, form) + tuple(n for n in optional if n in values)
 
 
 def make_model(model, form, values):
     """Build the model of `(model, form)` from user-unit `values` (a dict; arrays allowed).
 
-    Raises `ValueError` naming the field for a missing, unknown or invalid parameter.
+    The optional parameters may be left out (their term is then absent). Raises `ValueError`
+    naming the field for a missing, unknown or invalid parameter.
     """
     names = parameter_names(model, form)
+    allowed = names + optional_parameter_names(model, form)
     missing = [n for n in names if n not in values]
     if missing:
         raise ValueError(f"missing parameter {missing[0]!r} for a {form} {model} system")
-    unknown = [n for n in values if n not in names]
+    unknown = [n for n in values if n not in allowed]
     if unknown:
         raise ValueError(
             f"unknown parameter {unknown[0]!r} for a {form} {model} system "
-            f"(expected {', '.join(names)})"
+            f"(expected {', '.join(allowed)})"
         )
-    args = {n: jnp.asarray(values[n], dtype=float) for n in names}
+    args = {n: jnp.asarray(values[n], dtype=float) for n in allowed if n in values}
     if "motor_amplitude" in args:
         args["motor_amplitude"] = jnp.deg2rad(args["motor_amplitude"])
     return model_class(model, form)(**args)

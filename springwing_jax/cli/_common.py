@@ -68,15 +68,24 @@ StepsOpt = Annotated[int, typer.Option(
     help="Dopri8 steps per half period at the least; points that need it are re-solved finer.")]
 
 
+FrictionOpt = Annotated[F, typer.Option(
+    help="Coulomb bearing friction f (N m), dimensional systems; default none.")]
+ReducedFrictionOpt = Annotated[F, typer.Option(
+    help="Reduced friction F_hat = f / (I w^2 th0), non-dimensional systems; default none.")]
+
+
 def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,
-                   frequency, weis_fogh, reduced_stiffness, model):
-    """Decide the form from the flags given and collect the parameters, naming what is wrong."""
-    from .._parameters import parameter_names
+                  frequency, weis_fogh, reduced_stiffness, model, *, friction=None,
+                  reduced_friction=None):
+    """Decide the form from the flags given and collect the parameters, naming what is wrong.
+    The optional parameters (`friction`, `reduced_friction`) may be left out."""
+    from .._parameters import optional_parameter_names, parameter_names
 
     flags = {
         "inertia": inertia, "stiffness": stiffness, "drag": drag, "loss": loss,
         "motor_amplitude": motor_amplitude, "torque_amplitude": torque_amplitude,
         "frequency": frequency, "weis_fogh": weis_fogh, "reduced_stiffness": reduced_stiffness,
+        "friction": friction, "reduced_friction": reduced_friction,
     }
     given = {k: v for k, v in flags.items() if v is not None}
     nondim = weis_fogh is not None or reduced_stiffness is not None
@@ -85,7 +94,7 @@ def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplit
         raise UserError(f"--model must be series or parallel, got {model!r}")
     names = parameter_names(model, form)
     for key in given:
-        if key not in names:
+        if key not in names + optional_parameter_names(model, form):
             raise UserError(f"{flag(key)} does not apply to a {form} {model} system")
     for key in names:
         if key not in given:

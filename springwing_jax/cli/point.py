@@ -9,12 +9,15 @@ from ._common import (
     DragOpt,
     F,
     FrequencyOpt,
+    FrictionOpt,
     InertiaOpt,
     JsonOpt,
     LossOpt,
     ModelOpt,
+    ReducedFrictionOpt,
     StepsOpt,
     StiffnessOpt,
+    UserError,
     WeisFoghOpt,
     build_model,
     enable_compilation_cache,
@@ -37,6 +40,8 @@ def point(
     frequency: FrequencyOpt = None,
     weis_fogh: WeisFoghOpt = None,
     reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
+    friction: FrictionOpt = None,
+    reduced_friction: ReducedFrictionOpt = None,
     steps: StepsOpt = 16,
     flow_speed: Annotated[F, typer.Option(help="External flow speed U (m/s) at the wing.")]
     = None,
@@ -46,10 +51,15 @@ def point(
 ):
     """Solve one operating point on its exact periodic steady state and print the observables."""
     form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
-                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
+                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model,
+                                 friction=friction, reduced_friction=reduced_friction)
     system = build_model(model, form, values)  # validated; the exported function rebuilds it
     if flow_speed is not None or flow_radius is not None:
         from .dynamics import point_in_flow
+
+        if friction is not None:
+            raise UserError("--friction: the steady state in an external flow has no friction "
+                            "term; leave out --friction or the flow")
 
         return point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
     config = solver_config(steps)

@@ -23,7 +23,7 @@ from .. import __version__
 from .._exported import _source_hash
 from .._integrate import compiler_options
 from .._observable import as_array
-from .._parameters import FLOW, make_model, parameter_names
+from .._parameters import FLOW, make_model, optional_parameter_names, parameter_names
 from .._point import solve_point
 from .._steady import SolverConfig
 from ._analyses import analysis_solver, solved_parameter, variables
@@ -53,8 +53,11 @@ def chunk_solver(model, form, solver_items):
 
 
 def _solver(spec, exported=True):
+    # The optional parameters the grid gives (a friction): inputs of the exported function.
+    optional = tuple(n for n in optional_parameter_names(spec.model, spec.form)
+                     if n in spec.axes or n in spec.scalars)
     key = (spec.analysis, spec.model, spec.form, tuple(sorted(spec.solver.items())),
-           spec.chunk_size)
+           spec.chunk_size, optional)
     return compiled_chunk(*key) if exported else traced_chunk(*key)
 
 
@@ -77,7 +80,7 @@ def _chunk_function(analysis, model, form, solver_items):
 
 
 @functools.cache
-def traced_chunk(analysis, model, form, solver_items, chunk_size):
+def traced_chunk(analysis, model, form, solver_items, chunk_size, optional=()):
     """The chunk function traced in this process, compiled with the engine's XLA:CPU options
     (`_integrate.compiler_options`: 512-bit vectors, bitwise the same results; compile options
     are only accepted on a top-level `jax.jit`)."""
@@ -86,7 +89,7 @@ def traced_chunk(analysis, model, form, solver_items, chunk_size):
 
 
 @functools.cache
-def compiled_chunk(analysis, model, form, solver_items, chunk_size):
+def compiled_chunk(analysis, model, form, solver_items, chunk_size, optional=()):
     """The chunk function `values -> {variable: array}` for one kind of sweep and chunk size.
 
     Tracing the solver costs seconds at every start of a process, so when a persistent
@@ -100,13 +103,14 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
     cache = jax.config.jax_compilation_cache_dir
     if not cache:
         return traced_chunk(analysis, model, form, solver_items, chunk_size)
-    key = hashlib.sha256(repr((analysis, model, form, solver_items, chunk_size, names,
-                               __version__, _source_hash(), jax.__version__)).encode())
+    parts = (analysis, model, form, solver_items, chunk_size, names, __version__,
+             _source_hash(), jax.__version__) + ((optional,) if optional else ())
+    key = hashlib.sha256(repr(parts).encode())
     path = Path(cache) / f"sweep-chunk-{key.hexdigest()[:24]}.jaxexport"
     try:
         exported = jax.export.deserialize(path.read_bytes())
     except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
-        inputs = parameter_names(model, form) + (
+        inputs = parameter_names(model, form) + optional + (
             tuple(FLOW) if analysis == "flow_response" else ())
         shapes = {n: jax.ShapeDtypeStruct((chunk_size,), np.float64)
                   for n in inputs if n != solved_parameter(analysis, form)}
@@ -116,7 +120,7 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size):
             tmp.write_bytes(exported.serialize())
             tmp.replace(path)
         except Exception:  # noqa: BLE001 - an unwritable cache must not stop the sweep
-            return traced_chunk(analysis, model, form, solver_items, chunk_size)
+            return traced_chunk(analysis, model, form, solver_items, chunk_size, optional)
     return jax.jit(exported.call, compiler_options=compiler_options())
 
 

@@ -35,7 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .._parameters import FLOW, FORMS, MODELS, NONNEGATIVE, parameter_names
+from .._parameters import (
+    FLOW,
+    FORMS,
+    MODELS,
+    NONNEGATIVE,
+    optional_parameter_names,
+    parameter_names,
+)
 from .._steady import SolverConfig
 from ._analyses import ANALYSES, solved_parameter
 
@@ -166,6 +173,10 @@ def _check_values(key, arr):
 
 _MAY_BE_ZERO = ("refinements",)
 
+# The analyses whose transients or orbits have no friction term (their integrations assume the
+# smooth equation): a friction key is refused there instead of being ignored.
+_NO_FRICTION = ("flow_response", "step_response", "resonant_step_response")
+
 
 def _settings(table, name, allowed):
     if not isinstance(table, dict):
@@ -245,16 +256,21 @@ def parse_sweep(data, source=""):
     solved = solved_parameter(analysis, form)
     names = tuple(n for n in parameter_names(model, form) if n != solved)
     names += tuple(FLOW) if analysis == "flow_response" else ()
+    optional = optional_parameter_names(model, form)
     if solved in grid:
         raise SweepError(
             f"grid.{solved}: the {analysis} analysis solves for it; remove it"
         )
     for key in grid:
-        if key not in names:
+        if key not in names + optional:
             raise SweepError(
                 f"grid.{key}: unknown parameter for a {form} {model} system "
-                f"(expected {', '.join(names)})"
+                f"(expected {', '.join(names + optional)})"
             )
+    if analysis in _NO_FRICTION and any(k in grid for k in optional):
+        key = next(k for k in optional if k in grid)
+        raise SweepError(f"grid.{key}: the {analysis} analysis has no friction term; "
+                         f"remove {key}")
     for key in names:
         if key not in grid:
             raise SweepError(
