@@ -118,7 +118,13 @@ def period_observables(ss, steps):
                               float(np.pi), steps, tableau(), save_nodes=_SAVED_NODES)
         positive, net_hermite = rectified_and_net_work(osc, ss.phase_start, nodes)
     alpha, beta = first_harmonic(y1)
+    # In the order the observables were always computed: without a friction term the traced
+    # program is the one of earlier releases, operation for operation.
+    amplitude = jnp.sqrt(alpha**2 + beta**2)
+    phase = jnp.arctan2(beta, alpha)
+    works = (2 * y1[WORK_AERO], 2 * y1[WORK_STRUCT], 2 * y1[WORK_MOTOR], 2 * positive)
     jac = jacobian_of(y1)
+    hermite = 2 * net_hermite
     friction = travel = None
     if osc.friction is not None:
         friction = 2 * y1[WORK_FRICTION]
@@ -128,14 +134,14 @@ def period_observables(ss, steps):
             v = osc.direction * nodes[VELOCITY]
             travel = jnp.min(v) / jnp.max(jnp.abs(v))
     return PeriodObservables(
-        amplitude=jnp.sqrt(alpha**2 + beta**2),
-        phase=jnp.arctan2(beta, alpha),
-        work_aero=2 * y1[WORK_AERO],
-        work_structural=2 * y1[WORK_STRUCT],
-        work_motor_net=2 * y1[WORK_MOTOR],
-        work_motor_positive=2 * positive,
+        amplitude=amplitude,
+        phase=phase,
+        work_aero=works[0],
+        work_structural=works[1],
+        work_motor_net=works[2],
+        work_motor_positive=works[3],
         half_jacobian=jac,
-        work_motor_net_hermite=2 * net_hermite,
+        work_motor_net_hermite=hermite,
         work_friction=friction,
         min_travel=travel,
     )

@@ -11,6 +11,12 @@ with the drive `D(tau) sin(phi(tau))` (motor angle `m` for series, applied torqu
 given by a schedule, `r = phi'` the drive frequency in units of `w0` (the hysteretic damping
 `gamma k / w` follows the current drive frequency) and `w` the wing's velocity relative to the
 air, `w = p' - u cos(s p)`, `u = U / (r_f w0 s)` the external flow (zero without flow).
+
+A Coulomb friction `mu sign(p')` (`docs/model.md` §2.5; `mu = f / (I w0^2 s)`) makes the plant a
+hybrid system, integrated exactly, without smoothing: its state carries the mode (`+1`, `-1`
+sliding, `0` stuck), the vector field of a mode is smooth, and `_simulate._hybrid` switches
+modes at events (a velocity zero; the net torque reaching the friction while stuck). A stuck
+wing has `p' = p'' = 0` while `|R| <= mu`, `R` the acceleration of everything else.
 """
 
 import equinox as eqx
@@ -24,6 +30,10 @@ from ..models._base import require_point
 # would cost the error control more steps than all the velocity reversals.)
 ANGLE, VELOCITY, WORK_MOTOR, WORK_AERO, WORK_STRUCT, FOURIER_SIN, FOURIER_COS = range(7)
 SIZE = 7
+# With a Coulomb friction: its work, and the sliding mode (`+1`, `-1`, or `0` stuck; rate zero,
+# set between the segments of the hybrid integration, `_simulate._hybrid`).
+WORK_FRICTION, MODE = 7, 8
+SIZE_FRICTION = 9
 
 
 class Plant(eqx.Module):
@@ -46,6 +56,12 @@ class Plant(eqx.Module):
     amplitude_unit: jnp.ndarray
     series: bool = eqx.field(static=True)
     dimensional: bool = eqx.field(static=True)
+    friction: jnp.ndarray | None = None
+
+    @property
+    def size(self):
+        """The length of the transient state: `SIZE`, or `SIZE_FRICTION` with a friction."""
+        return SIZE if self.friction is None else SIZE_FRICTION
 
     @property
     def time_unit(self):
@@ -94,8 +110,20 @@ class Plant(eqx.Module):
             motor = m
         return motor, aero, structural, elastic, mdot, m, phase
 
-    def acceleration(self, drive, tau, p, v):
+    def acceleration(self, drive, tau, p, v, mode=None):
+        """`p''`; with a friction, in the sliding or stuck `mode` (`+1`, `-1`, `0`)."""
         motor, aero, structural, elastic, _, _, _ = self.torques(drive, tau, p, v)
+        if self.series:
+            acc = motor - aero
+        else:
+            acc = motor - elastic - structural - aero
+        if self.friction is None:
+            return acc
+        return jnp.where(mode != 0, acc - self.friction * mode, 0.0)
+
+    def rest_acceleration(self, drive, tau, p):
+        """`R`: the acceleration without the friction of a wing at rest at `p`."""
+        motor, aero, structural, elastic, _, _, _ = self.torques(drive, tau, p, 0.0 * p)
         if self.series:
             return motor - aero
         return motor - elastic - structural - aero
@@ -107,10 +135,12 @@ class Plant(eqx.Module):
         acc = motor - aero if self.series else motor - elastic - structural - aero
         power = motor * mdot
         struct_power = structural * ((mdot - v) if self.series else v)
-        return jnp.stack([
-            v, acc, power, aero * v, struct_power,
-            p * jnp.sin(phase), p * jnp.cos(phase),
-        ])
+        rates = [v, acc, power, aero * v, struct_power, p * jnp.sin(phase), p * jnp.cos(phase)]
+        if self.friction is not None:
+            mode = y[MODE]
+            rates[1] = jnp.where(mode != 0, acc - self.friction * mode, 0.0)
+            rates += [self.friction * mode * v, jnp.zeros_like(v)]
+        return jnp.stack(rates)
 
 
 def _flow_parameter(unit, description, *, signed):
@@ -161,6 +191,9 @@ def plant_of(model, drive_value, flow=None):
     if flow is not None and not model.dimensional:
         raise ValueError("flow: an external flow needs a dimensional model (the flow ratio "
                          "depends on the wing amplitude in radians)")
+    if flow is not None and osc.friction is not None:
+        raise ValueError("flow: the external-flow transient and orbit have no friction term; "
+                         "give the model no friction")
     if model.dimensional:
         w0 = model.omega
         inertia = model.inertia
@@ -174,5 +207,5 @@ def plant_of(model, drive_value, flow=None):
         stiffness=osc.stiffness, loss=osc.loss, drag=osc.drag,
         drive=jnp.asarray(drive_value, float) + 0 * osc.stiffness, flow=u, angle_scale=s,
         omega=w0, inertia=inertia, amplitude_unit=unit, series=model.series,
-        dimensional=model.dimensional,
+        dimensional=model.dimensional, friction=osc.friction,
     )

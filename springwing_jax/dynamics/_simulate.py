@@ -10,6 +10,14 @@ around each reversal and never stalls (no event location is needed; `num_steps` 
 `num_rejected` report what it cost, see `benchmarks/w5_dynamics.py`). A fixed-step option
 (`TransientConfig(steps_per_period=...)`) serves batches of many short runs, such as the
 step-response sweeps.
+
+A Coulomb friction (`docs/model.md` §2.5) is integrated as the hybrid system it is (`_hybrid`):
+one adaptive solve per sliding or stuck phase, each ended by a `diffrax.Event` located by
+Newton's method on the dense output (a velocity zero while sliding; the net torque of everything
+else reaching the friction while stuck), the mode decided there (slide on along the net torque
+`R` if `|R| > f`, else stick; a stuck wing breaks free along `R`). No smoothing: a wing at rest
+stays at rest, exactly, while `|R| <= f`. Fixed steps have no friction term (a model with one is
+refused there).
 """
 
 import equinox as eqx
@@ -23,9 +31,11 @@ from ._plant import (
     ANGLE,
     FOURIER_COS,
     FOURIER_SIN,
+    MODE,
     SIZE,
     VELOCITY,
     WORK_AERO,
+    WORK_FRICTION,
     WORK_MOTOR,
     WORK_STRUCT,
     plant_of,
@@ -86,7 +96,9 @@ class Transient(eqx.Module):
     `torque_structural`, `motor_power`, the works done since the start `work_motor_net`,
     `work_aero`, `work_structural`, the running Fourier integrals
     `fourier_sin`, `fourier_cos` (`integral p sin(phi) dtau`, canonical), and the solver's
-    `num_steps`, `num_rejected` and `success`.
+    `num_steps`, `num_rejected` and `success`; with a Coulomb friction its torque
+    `torque_friction` (`f sign(th')` sliding, `-(the net torque)` stuck) and work
+    `work_friction` since the start, and `stuck` (whether the wing is stuck), else zeros.
     """
 
     time: jnp.ndarray
@@ -106,6 +118,9 @@ class Transient(eqx.Module):
     work_structural: jnp.ndarray
     fourier_sin: jnp.ndarray
     fourier_cos: jnp.ndarray
+    torque_friction: jnp.ndarray
+    work_friction: jnp.ndarray
+    stuck: jnp.ndarray
     num_steps: jnp.ndarray
     num_rejected: jnp.ndarray
     success: jnp.ndarray
@@ -139,6 +154,13 @@ def steady_start(model, solver_config=None):
     tau0 = jnp.mod(ss.phase_start, 2 * jnp.pi)
     p0 = ss.angle_start
     v0 = plant.flow * jnp.cos(plant.angle_scale * p0)
+    if plant.friction is not None:
+        # From the reversal, sliding the way the orbit travels (`-sign(p0)`).
+        y0 = jnp.stack([p0, v0] + [jnp.zeros_like(p0)] * (plant.size - 3) + [-jnp.sign(p0)])
+        ys, _, done = _hybrid(plant, as_drive(None), TransientConfig(rtol=1e-13, atol=1e-13),
+                              tau0, jnp.full((1,), 2 * jnp.pi), y0, [])
+        ok = (ss.status == Status.converged) & done
+        return plant, jnp.where(ok, ys[-1, :2], jnp.full_like(p0, jnp.nan)), ss
     y0 = jnp.stack([p0, v0] + [jnp.zeros_like(p0)] * (SIZE - 2))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(plant.vector_field), dfx.Dopri8(), tau0, 2 * jnp.pi, None, y0,
@@ -205,7 +227,17 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     jumps = [jnp.asarray(t, float) * plant.omega for t in drive.change_times()]
     term = dfx.ODETerm(plant.vector_field)
     start = jnp.asarray(t0, float) * plant.omega
-    if config.steps_per_period is None:
+    if plant.friction is not None:
+        if config.steps_per_period is not None:
+            raise ValueError("config.steps_per_period: fixed steps have no friction term; use "
+                             "the adaptive solve (steps_per_period=None) for a model with "
+                             "friction")
+        rest = plant.rest_acceleration(drive, start, y2[0])
+        mode = jnp.where(y2[1] != 0, jnp.sign(y2[1]),
+                         jnp.where(jnp.abs(rest) > plant.friction, jnp.sign(rest), 0.0))
+        y0 = jnp.concatenate([y0, jnp.stack([jnp.zeros_like(mode), mode])])
+        ys, stats, result = _hybrid(plant, drive, config, start, taus, y0, jumps)
+    elif config.steps_per_period is None:
         # PI(D) coefficients rather than diffrax's default integral-only controller: after each
         # velocity reversal shrinks the step, the integral controller regrows it too fast and
         # is rejected again (45% rejected steps against 17%, benchmarks/w5_dynamics.py).
@@ -224,6 +256,66 @@ def transient(model, ts, *, drive=None, initial="rest", config=TransientConfig()
     ok = result & jnp.all(jnp.isfinite(y2))
     ys = jnp.where(ok, ys, jnp.nan)
     return _outputs(plant, drive, taus, ys, stats, ok)
+
+
+def _hybrid(plant, drive, config, start, taus, y0, jumps):
+    """The transient of a plant with a Coulomb friction, sampled at `taus`: one adaptive
+    `diffeqsolve` per sliding or stuck phase in a `while_loop`, each ended by an event located
+    by Newton's method (`optimistix.Newton` on the dense output) and the next mode decided at
+    it (`_plant.py`). **Returns:** `(ys, stats, ok)` as the smooth solve's."""
+    import diffrax as dfx
+    import optimistix as optx
+
+    end = taus[-1]
+    mu = plant.friction
+    controller = dfx.PIDController(rtol=config.rtol, atol=config.atol, pcoeff=0.3, icoeff=0.3)
+    if jumps:
+        controller = dfx.ClipStepSizeController(controller, jump_ts=jnp.stack(jumps))
+
+    def cond_fn(t, y, args, **kwargs):
+        # Positive while the phase lasts: the velocity along the sliding direction, or the
+        # margin by which the friction still holds a stuck wing.
+        mode = y[MODE]
+        hold = mu - jnp.abs(plant.rest_acceleration(args, t, y[ANGLE]))
+        return jnp.where(mode != 0, mode * y[VELOCITY], hold)
+
+    event = dfx.Event(cond_fn, root_finder=optx.Newton(rtol=1e-13, atol=1e-14),
+                      direction=False)
+    term = dfx.ODETerm(plant.vector_field)
+
+    def body(c):
+        tau, y, ys, steps, rejected, ok, n = c
+        sol = dfx.diffeqsolve(
+            term, _solver(config.solver), tau, end, None, y, args=drive,
+            saveat=dfx.SaveAt(ts=jnp.clip(taus, tau, end), t1=True),
+            stepsize_controller=controller, event=event, max_steps=config.max_steps,
+            throw=False,
+        )
+        t1, y1 = sol.ts[-1], sol.ys[-1]
+        inside = ((taus >= tau) & (taus <= t1))[:, None]
+        ys = jnp.where(inside, sol.ys[:-1], ys)
+        hit = sol.result == dfx.RESULTS.event_occurred
+        rest = plant.rest_acceleration(drive, t1, y1[ANGLE])
+        mode = y1[MODE]
+        slides_on = jnp.abs(rest) > mu
+        new_mode = jnp.where(mode != 0, jnp.where(slides_on, jnp.sign(rest), 0.0),
+                             jnp.sign(rest))
+        y1 = y1.at[MODE].set(jnp.where(hit, new_mode, mode))
+        y1 = y1.at[VELOCITY].set(jnp.where(hit, 0.0, y1[VELOCITY]))
+        good = hit | (sol.result == dfx.RESULTS.successful)
+        return (jnp.where(hit, t1, end), y1, ys, steps + sol.stats["num_steps"],
+                rejected + sol.stats["num_rejected_steps"], ok & good, n + 1)
+
+    def cond(c):
+        tau, _, _, _, _, ok, n = c
+        return (tau < end) & ok & (n < config.max_steps)
+
+    zero = jnp.zeros((), jnp.int32)
+    ys = jnp.full((taus.shape[0], y0.shape[0]), jnp.nan, y0.dtype)
+    init = (jnp.asarray(start, float) + 0.0 * y0[0], y0, ys, zero, zero,
+            jnp.ones((), bool) | (y0[0] != y0[0]), zero)
+    _, _, ys, steps, rejected, ok, _ = jax.lax.while_loop(cond, body, init)
+    return ys, dict(num_steps=steps, num_rejected_steps=rejected), ok
 
 
 def _fixed_steps(plant, drive, config, start, taus, y0, jumps):
@@ -266,8 +358,17 @@ def _fixed_steps(plant, drive, config, start, taus, y0, jumps):
 def _outputs(plant, drive, taus, ys, stats, ok):
     p, v = ys[:, ANGLE], ys[:, VELOCITY]
     motor, aero, structural, elastic, mdot, m, _ = plant.torques(drive, taus, p, v)
-    acc = plant.acceleration(drive, taus, p, v)
     s, w, tq, wk = plant.angle_scale, plant.omega, plant.torque_unit, plant.work_unit
+    if plant.friction is None:
+        acc = plant.acceleration(drive, taus, p, v)
+        friction = work_friction = stuck = jnp.zeros_like(p)
+    else:
+        mode = ys[:, MODE]
+        acc = plant.acceleration(drive, taus, p, v, mode)
+        rest = plant.rest_acceleration(drive, taus, p)
+        friction = jnp.where(mode != 0, plant.friction * mode, rest)
+        work_friction = ys[:, WORK_FRICTION]
+        stuck = jnp.where(ok, (mode == 0).astype(p.dtype), jnp.nan)
     return Transient(
         time=taus / w,
         motor_angle=(m * s) if plant.series else jnp.full_like(p, jnp.nan),
@@ -286,6 +387,9 @@ def _outputs(plant, drive, taus, ys, stats, ok):
         work_structural=ys[:, WORK_STRUCT] * wk,
         fourier_sin=ys[:, FOURIER_SIN],
         fourier_cos=ys[:, FOURIER_COS],
+        torque_friction=friction * tq,
+        work_friction=work_friction * wk,
+        stuck=stuck,
         num_steps=stats["num_steps"],
         num_rejected=stats["num_rejected_steps"],
         success=ok,
@@ -390,6 +494,12 @@ def simulate(model, duration, *, drive=None, initial="rest", samples_per_period=
         unit = units.get(name) or (units["torque"] if name.startswith("torque_")
                                    else units["work"])
         data[name] = (dims, np.asarray(getattr(out, name)), {"units": unit})
+    if getattr(model, "friction", None) is not None or getattr(
+            model, "reduced_friction", None) is not None:
+        data["torque_friction"] = (dims, np.asarray(out.torque_friction),
+                                   {"units": units["torque"]})
+        data["work_friction"] = (dims, np.asarray(out.work_friction), {"units": units["work"]})
+        data["stuck"] = (dims, np.asarray(out.stuck) == 1)
     counts = dims[:-1]
     for name in ("num_steps", "num_rejected", "success"):
         data[name] = (counts, np.asarray(getattr(out, name)))

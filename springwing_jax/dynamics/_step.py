@@ -214,6 +214,15 @@ def _diffrax_transient(system, new, tau0, angle0, periods, transient_config, con
             jnp.diff(run.work_motor_net) / plant.work_unit, run.success)
 
 
+def _refuse_friction(model):
+    """The step response's fixed-step transient has no friction term (its scan integrates the
+    smooth equation): a model with a Coulomb friction is refused, not silently smoothed."""
+    if getattr(model, "friction", None) is not None or getattr(
+            model, "reduced_friction", None) is not None:
+        raise ValueError("friction: the step response has no friction term; give the model no "
+                         "friction (`transient` integrates one exactly)")
+
+
 def _first_period(fraction, level):
     hit = fraction >= level
     k = jnp.argmax(hit)
@@ -257,6 +266,7 @@ def step_response(model, new_amplitude=None, *, amplitude_ratio=None, periods=40
     a dense scipy DOP853 transient (64 steps: 6.4e-8). `TransientConfig()` gives the adaptive
     diffrax solve (`transient`), the reference of these figures.
     """
+    _refuse_friction(model)
     if (new_amplitude is None) == (amplitude_ratio is None):
         raise ValueError("step_response: give exactly one of new_amplitude and amplitude_ratio")
     if not isinstance(periods, int) or periods < 1:
@@ -357,6 +367,7 @@ def resonant_step_response(system, *, amplitude_ratio, periods=40, config=Solver
 
     **Returns:** a `ResonantStepResponse`.
     """
+    _refuse_friction(system)
     from .._optimise import optimal_stiffness
     from .._resonance import resonance
     from ..models import NondimensionalSeries
