@@ -49,10 +49,12 @@ class PeriodObservables(eqx.Module):
     work_friction: jnp.ndarray | None = None
     min_travel: jnp.ndarray | None = None
 
-    def _dissipated(self):
-        out = self.work_aero + self.work_structural
+    def _imbalance(self):
+        """`W_motor_net - W_aero - W_struct [- W_friction]`, subtracted in that order (a zero
+        friction then changes no rounding)."""
+        out = self.work_motor_net - self.work_aero - self.work_structural
         if self.work_friction is not None:
-            out = out + self.work_friction
+            out = out - self.work_friction
         return out
 
     @property
@@ -67,7 +69,7 @@ class PeriodObservables(eqx.Module):
         if self.work_friction is None:
             return (self.work_motor_net - self.work_aero - self.work_structural) / (
                 self.work_motor_net)
-        return (self.work_motor_net - self._dissipated()) / self.work_motor_net
+        return self._imbalance() / self.work_motor_net
 
     @property
     def quadrature_residual(self):
@@ -86,7 +88,7 @@ class PeriodObservables(eqx.Module):
             balance = (self.work_motor_net - self.work_aero - self.work_structural) / (
                 self.work_motor_positive)
         else:
-            balance = (self.work_motor_net - self._dissipated()) / self.work_motor_positive
+            balance = self._imbalance() / self.work_motor_positive
         return jnp.maximum(jnp.abs(balance), jnp.abs(self.quadrature_residual))
 
 

@@ -77,6 +77,8 @@ def require_point(model):
     arrays failed deep in the solver with a broadcasting error that named no field.
     """
     for name in parameters(model):
+        if getattr(model, name) is None:  # an optional term that is absent
+            continue
         shape = jnp.shape(getattr(model, name))
         if shape != ():
             raise ParameterError(name, f"has shape {shape}: an analysis takes one operating "

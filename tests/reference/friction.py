@@ -28,6 +28,9 @@ How it differs from the engine, so that agreement means something:
 - Floquet modulus: the largest `|eigenvalue|` of that central-difference Jacobian at the orbit
   (its error is about `rtol / step`, 1e-6).
 - Sticking: the total time per period the wing spends stuck (`stuck_fraction` of the period).
+
+Its own error is measured by a second run of every point at `rtol = 1e-13`: the per-point
+differences are stored (`error`).
 """
 
 import json
@@ -223,7 +226,7 @@ def main():
     for p in point_set():
         rig = rig_of(p)
         ref = rig.observables()
-        RTOL, saved = 2.5e-14 * 40, RTOL
+        RTOL, saved = 1e-13, RTOL
         tight = rig.observables()
         RTOL = saved
         err = {k: abs(tight[k] - ref[k]) for k in ref}
