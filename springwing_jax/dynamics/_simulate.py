@@ -279,21 +279,25 @@ def _hybrid(plant, drive, config, start, taus, y0, jumps):
         hold = mu - jnp.abs(plant.rest_acceleration(args, t, y[ANGLE]))
         return jnp.where(mode != 0, mode * y[VELOCITY], hold)
 
-    event = dfx.Event(cond_fn, root_finder=optx.Newton(rtol=1e-13, atol=1e-14),
+    event = dfx.Event(cond_fn, root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
                       direction=False)
     term = dfx.ODETerm(plant.vector_field)
 
     def body(c):
         tau, y, ys, steps, rejected, ok, n = c
+        # The samples and the end state as separate saves: after an event the samples past it
+        # are `inf`, and the end state is the event's.
+        saveat = dfx.SaveAt(subs=[dfx.SubSaveAt(ts=jnp.clip(taus, tau, end)),
+                                  dfx.SubSaveAt(t1=True)])
         sol = dfx.diffeqsolve(
-            term, _solver(config.solver), tau, end, None, y, args=drive,
-            saveat=dfx.SaveAt(ts=jnp.clip(taus, tau, end), t1=True),
+            term, _solver(config.solver), tau, end, None, y, args=drive, saveat=saveat,
             stepsize_controller=controller, event=event, max_steps=config.max_steps,
             throw=False,
         )
-        t1, y1 = sol.ts[-1], sol.ys[-1]
+        samples, (y1,) = sol.ys[0], sol.ys[1]
+        t1 = sol.ts[1][0]
         inside = ((taus >= tau) & (taus <= t1))[:, None]
-        ys = jnp.where(inside, sol.ys[:-1], ys)
+        ys = jnp.where(inside, samples, ys)
         hit = sol.result == dfx.RESULTS.event_occurred
         rest = plant.rest_acceleration(drive, t1, y1[ANGLE])
         mode = y1[MODE]
