@@ -21,12 +21,14 @@ from ._canonical import ANGLE, SHOOTING_SIZE, VELOCITY
 from ._flow import first_harmonic, half_period, tableau
 from ._integrate import integrate
 
-# The oscillator's inexact fields, in the order a tangent may carry them (`friction` only where
-# the oscillator has the term: `present_fields`).
-FIELDS = ("stiffness", "loss", "drag", "drive", "friction")
+# The oscillator's inexact fields, in the order a tangent may carry them; then its optional
+# ones, present only where the oscillator has the term (`present_fields`).
+FIELDS = ("stiffness", "loss", "drag", "drive")
+OPTIONAL_FIELDS = ("friction",)
+ALL_FIELDS = FIELDS + OPTIONAL_FIELDS
 
 
-def present_fields(osc, fields=FIELDS):
+def present_fields(osc, fields=ALL_FIELDS):
     """The `fields` that `osc` has (an optional term's is `None` where it is absent)."""
     return tuple(f for f in fields if getattr(osc, f) is not None)
 
@@ -50,13 +52,14 @@ def residual(osc, x, steps, solve_drive):
     return residual_of_end(x, half_period(o, x[0], x[1], steps), solve_drive)
 
 
-def residual_jacobians(osc, x, steps, solve_drive, fields=FIELDS):
+def residual_jacobians(osc, x, steps, solve_drive, fields=ALL_FIELDS):
     """`(dr/dx, {field: dr/d field})` of `residual(osc, x, ...)`, each to rounding.
 
     **Arguments:**
 
     - `osc`, `x`, `steps`, `solve_drive`: as for `residual`.
-    - `fields`: the oscillator fields to differentiate by (a subset of `FIELDS`). With
+    - `fields`: the oscillator fields to differentiate by (a subset of `ALL_FIELDS`; an
+      optional one the oscillator does not have is left out). With
       `solve_drive`, `drive` is an unknown, not a field (the residual does not depend on
       `osc.drive`), and is left out.
 

@@ -9,6 +9,7 @@ import json
 import os
 import tomllib
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -341,3 +342,27 @@ def test_step_response_refuses_friction():
     m = sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, 0.5, 0.9, friction=0.004)
     with pytest.raises(ValueError, match="friction: the step response has no friction term"):
         sw.step_response(m, amplitude_ratio=1.1)
+
+
+def test_residual_jacobian_by_friction_is_forward_mode():
+    """The friction's column of the residual's exact Jacobian (`residual_jacobians`, the
+    variational equation of the discrete map) is forward mode through the integration, and so
+    is the column by the start angle (the direction `-sign(p0)` fixed where it is taken)."""
+    from springwing_jax._residual import residual, residual_jacobians
+
+    m = sw.ParallelSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, 0.05, 0.95, friction=0.004)
+    osc = m.canonical()
+    x = jnp.stack(list(sw.steady_state(m, FLOOR).__getattribute__(n)
+                       for n in ("phase_start", "angle_start")))
+
+    @jax.jit
+    def both(o, z):
+        jac, cols = residual_jacobians(o, z, FLOOR.steps, False)
+        by_x = jax.jacfwd(lambda y: residual(o, y, FLOOR.steps, False))(z)
+        by_f = jax.jacfwd(lambda f: residual(eqx.tree_at(lambda q: q.friction, o, f), z,
+                                             FLOOR.steps, False))(o.friction)
+        return jac, cols["friction"], by_x, by_f
+
+    jac, col, by_x, by_f = both(osc, x)
+    np.testing.assert_allclose(jac, by_x, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(col, by_f, rtol=1e-10, atol=1e-12)
