@@ -366,3 +366,43 @@ def test_residual_jacobian_by_friction_is_forward_mode():
     jac, col, by_x, by_f = both(osc, x)
     np.testing.assert_allclose(jac, by_x, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(col, by_f, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_sweep_with_a_friction_axis_equals_solve_point(tmp_path):
+    """A sweep file with a `friction` axis runs (the exported chunk function keyed by it) and
+    stores what `solve_point` gives, `work_friction` among the variables."""
+    from springwing_jax.sweep import run_sweep
+
+    text = SWEEP.replace("frequency = {linspace = [0.6, 1.4, 3]}", "frequency = [0.2, 0.93]")
+    spec = parse_sweep(tomllib.loads(text + "friction = [0.004, 0.02]\n[solver]\n"
+                                             "refinements = 0\n"))
+    ds = run_sweep(spec, progress=False)
+    assert ds["friction"].attrs["units"] == "N m"
+    for i, f in enumerate([0.2, 0.93]):
+        for j, fr in enumerate([0.004, 0.02]):
+            r = sw.solve_point(sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1,
+                                                   np.deg2rad(30.0), f, friction=fr), FLOOR)
+            for name in ("gain", "efficiency", "work_friction", "converged"):
+                # A batch of a chunk and a single point are different programs: equal to
+                # rounding, as `test_sweep.py` compares them.
+                np.testing.assert_allclose(float(ds[name].values[i, j]),
+                                           float(getattr(r, name)), rtol=1e-12, atol=0,
+                                           err_msg=f"{name} {f} {fr}")
+    assert not bool(ds["converged"].values[0, 1])  # 0.2 Hz, 0.02 N m: the wing sticks
+
+
+@pytest.mark.slow
+def test_timeseries_with_friction_balances_the_torques():
+    """`point_timeseries` reports the friction torque, `f sign(th')` with each half period's
+    direction of travel, and the inertial torque is the motor's less the aero and friction
+    torques (series) at every node."""
+    m = sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, 0.5, 0.93, friction=0.004)
+    ts = jax.jit(lambda m: sw.point_timeseries(m, FLOOR))(m)
+    fr, v = np.asarray(ts["friction"]), np.asarray(ts["velocity"])
+    np.testing.assert_allclose(np.abs(fr), 0.004, rtol=1e-14)
+    moving = np.abs(v) > 1e-6 * np.max(np.abs(v))
+    np.testing.assert_array_equal(np.sign(fr[moving]), np.sign(v[moving]))
+    inertia = m.inertia * np.asarray(ts["acceleration"])
+    np.testing.assert_allclose(inertia, np.asarray(ts["motor"]) - np.asarray(ts["aero"]) - fr,
+                               rtol=0, atol=1e-12)
