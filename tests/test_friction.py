@@ -406,3 +406,28 @@ def test_timeseries_with_friction_balances_the_torques():
     inertia = m.inertia * np.asarray(ts["acceleration"])
     np.testing.assert_allclose(inertia, np.asarray(ts["motor"]) - np.asarray(ts["aero"]) - fr,
                                rtol=0, atol=1e-12)
+
+
+def test_reduced_friction_is_the_dimensional_friction_in_units_of_the_inertial_torque():
+    """A non-dimensional point `(N, K_hat, gamma, F_hat)` is the dimensional system of the
+    same groups (docs/model.md §3.1): `Gamma = I / (N th0)`, `k = K_hat I w^2`, the solved drive,
+    and `f = F_hat I w^2 th0`; its wing amplitude is then `th0` and its phase, efficiency and
+    gain (`1 / A`) the non-dimensional point's."""
+    from helpers import dimensional_equivalent
+
+    n, k_hat, gamma, f_hat = (np.array(v) for v in ([3.0, 8.0, 1.5], [1.1, 0.8, 1.6],
+                                                    [0.1, 0.0, 0.3], [0.05, 0.2, 0.1]))
+    nd = solve_batch(batched(sw.NondimensionalSeries, weis_fogh=n, reduced_stiffness=k_hat,
+                             loss=gamma, reduced_friction=f_hat))
+    assert np.all(nd.converged)
+    th0, inertia, freq = 0.7, 0.01, 1.3
+    fields = dimensional_equivalent(True, n, k_hat, gamma, nd.forcing_amplitude,
+                                    inertia=inertia, frequency=freq, wing_amplitude=th0)
+    fields["friction"] = f_hat * inertia * (2 * np.pi * freq) ** 2 * th0
+    dim = solve_batch(batched(sw.SeriesSpringWing, **fields))
+    np.testing.assert_allclose(dim.wing_amplitude, th0, rtol=1e-10)
+    np.testing.assert_allclose(dim.phase, nd.phase, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(dim.efficiency, nd.efficiency, rtol=1e-9)
+    np.testing.assert_allclose(dim.gain, nd.gain, rtol=1e-10)
+    work_unit = inertia * (2 * np.pi * freq) ** 2 * th0**2
+    np.testing.assert_allclose(dim.work_friction / work_unit, nd.work_friction, rtol=1e-9)
