@@ -130,11 +130,16 @@ def test_energy_balance_with_friction(solved):
     r, rows = solved
     ok = np.asarray(r.converged)
     assert np.all(np.abs(r.energy_residual[ok]) < 1e-8)
-    for i in np.flatnonzero(ok):
-        m = _model(rows[i]["inputs"])
-        ss = sw.steady_state(m, FLOOR)
-        reversal = abs(float(ss.angle_start)) * float(m.angle_scale())
-        np.testing.assert_allclose(r.work_friction[i], 4 * m.friction * reversal, rtol=1e-10)
+    model, _ = _batch(rows[0]["inputs"]["model"])
+    reversal = np.abs(np.asarray(_reversal_angle(model)))
+    np.testing.assert_allclose(r.work_friction[ok], 4 * np.asarray(model.friction)[ok]
+                               * reversal[ok], rtol=1e-10)
+
+
+@jax.jit
+def _reversal_angle(model):
+    """The wing angle (rad) at the velocity reversal that starts the steady half period."""
+    return jax.vmap(lambda m: sw.steady_state(m, FLOOR).angle_start * m.angle_scale())(model)
 
 
 def test_zero_friction_is_the_absent_term_to_the_last_bit():
@@ -323,6 +328,7 @@ def test_transient_sticks_exactly_where_the_net_torque_is_below_the_friction():
     np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-8 * np.max(np.abs(lhs)))
 
 
+@pytest.mark.slow
 def test_transient_settles_on_the_friction_orbit():
     """A sliding wing's transient from the exact steady state (`initial="steady"`, carried from
     the reversal by the hybrid solve) stays on it: one period later the first harmonic of the
