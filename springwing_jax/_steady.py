@@ -61,8 +61,8 @@ class Status(eqx.Enumeration):
     )
     sticking = (
         "the bearing friction holds the wing at its velocity reversals (the net torque there is "
-        "below the friction): the steady motion sticks for a while each half stroke, and the "
-        "one-reversal orbit the solver computes is not it"
+        "below the friction), or the wing reverses more than once a half stroke: the steady "
+        "motion sticks for a while, and the one-reversal orbit the solver computes is not it"
     )
 
 
