@@ -131,7 +131,9 @@ def search(fn, grid, *, half_width=False, iters=48, also_at=None):
         end_scan = i == n - 1
         k = jnp.argmax(vals)
         lo, hi = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
-        interior = (k > 0) & (k < n - 1) & jnp.all(jnp.isfinite(vals))
+        # A sample the model could not solve (-inf: e.g. a wing that sticks in its bearing at
+        # the scan's low end) may lie outside the peak's bracket, never inside it.
+        interior = (k > 0) & (k < n - 1) & jnp.isfinite(vals[lo]) & jnp.isfinite(vals[hi])
         ok = jnp.where(end_scan, interior & (ders[lo] * ders[hi] <= 0), c.ok)
         i_peak = jnp.where(end_scan, k, c.i_peak)
         a = jnp.where(end_scan, grid[lo], a)
@@ -143,7 +145,11 @@ def search(fn, grid, *, half_width=False, iters=48, also_at=None):
         peak_x = jnp.where(end_peak, x, c.peak_x)
         peak_v = jnp.where(end_peak, v, c.peak_v)
         peak_aux = jax.tree.map(lambda new, old: jnp.where(end_peak, new, old), aux, c.peak_aux)
-        below = (vals < v / 2) & (idx < i_peak)
+        # The half-maximum crossings are bracketed only across solved samples: between the
+        # peak and the nearest unsolved sample on each side.
+        bad = ~jnp.isfinite(vals)
+        last_bad = jnp.max(jnp.where(bad & (idx < i_peak), idx, -1))
+        below = (vals < v / 2) & (idx < i_peak) & (idx > last_bad)
         half = jnp.where(end_peak, v / 2, c.half)
         has_lower = jnp.where(end_peak, jnp.any(below), c.has_lower)
         a = jnp.where(end_peak, grid[jnp.max(jnp.where(below, idx, 0))], a)
@@ -152,7 +158,8 @@ def search(fn, grid, *, half_width=False, iters=48, also_at=None):
 
         # End of the lower crossing: then bracket the upper one.
         end_lower = i == n + 2 * iters - 1
-        above = (vals < half) & (idx > i_peak)
+        first_bad = jnp.min(jnp.where(~jnp.isfinite(vals) & (idx > i_peak), idx, n))
+        above = (vals < half) & (idx > i_peak) & (idx < first_bad)
         lower = jnp.where(end_lower, x, c.lower)
         has_upper = jnp.where(end_lower, jnp.any(above), c.has_upper)
         a = jnp.where(end_lower, peak_x, a)

@@ -105,6 +105,8 @@ declares describes the rig (`system_parameters`)."""
 
 def system_parameters(model):
     """The parameters that describe a dimensional `model`'s rig (every declared one but the
-    drive), in the model's order: what `springwing fit` can fix or free."""
+    drive, the optional ones such as `friction` last), in the model's order: what `springwing
+    fit` can fix or free."""
     drive = DRIVES[model]
-    return tuple(n for n in parameter_names(model, "dimensional") if n not in drive)
+    names = parameter_names(model, "dimensional") + optional_parameter_names(model, "dimensional")
+    return tuple(n for n in names if n not in drive)

@@ -437,3 +437,23 @@ def test_reduced_friction_is_the_dimensional_friction_in_units_of_the_inertial_t
     np.testing.assert_allclose(dim.gain, nd.gain, rtol=1e-10)
     work_unit = inertia * (2 * np.pi * freq) ** 2 * th0**2
     np.testing.assert_allclose(dim.work_friction / work_unit, nd.work_friction, rtol=1e-9)
+
+
+def test_resonance_with_friction_where_the_scan_sticks_at_its_low_end():
+    """The paper's rig at 30 deg with f = 0.004 N m sticks at the resonance search's lowest scan
+    frequencies; the peak is bracketed by solved samples, so the search converges there. Its
+    peak is a maximum of the engine's own gains (checked either side), and the samples that
+    stuck are flagged, not used."""
+    rig = dict(inertia=11.5e-3, stiffness=0.416, drag=1.07e-3, loss=0.1,
+               motor_amplitude=np.deg2rad(30.0))
+    res = sw.resonance_jit(sw.SeriesSpringWing(**rig, frequency=1.0, friction=0.004), FLOOR)
+    assert bool(res.converged), res
+    f_r, peak = float(res.resonant_frequency), float(res.peak_gain)
+    f_n = np.sqrt(rig["stiffness"] / rig["inertia"]) / (2 * np.pi)
+    freqs = jnp.asarray([0.1 * f_n, f_r * (1 - 1e-3), f_r, f_r * (1 + 1e-3)])
+    model = batched(sw.SeriesSpringWing, **{k: np.full(4, v) for k, v in rig.items()},
+                    frequency=freqs, friction=np.full(4, 0.004))
+    r = solve_batch(model)
+    assert np.asarray(r.status._value)[0] == int(sw.Status.sticking._value)
+    assert abs(r.gain[2] / peak - 1) < 1e-10
+    assert r.gain[1] < peak and r.gain[3] < peak

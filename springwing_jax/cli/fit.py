@@ -70,10 +70,14 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
                             f"{declared[k]['description']})")
     start = {**defaults, **given}
     for k in free_names:
+        if start[k] is None:
+            raise UserError(f"{flag(k)} is required (the starting value of the free "
+                            f"{declared[k]['description']})")
         if not start[k] > 0:
             raise UserError(f"{flag(k)}: the starting value of a free parameter must be "
                             f"positive (the fit is in its logarithm), got {start[k]:g}")
-    fixed = {k: v for k, v in start.items() if k not in free_names}
+    # A term the rig may lack and no flag gave (a friction: `None`) stays absent.
+    fixed = {k: v for k, v in start.items() if k not in free_names and v is not None}
     initial = {k: start[k] for k in free_names}
     if compare_without in ("auto", ""):
         without = None

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import interpolate
 
+from .._parameters import optional_parameter_names
 from .._resonance import polyfit_resonance, resonance
 from .._steady import SolverConfig
 from .._twins import jit_twin
@@ -104,6 +105,11 @@ def _system(ds, which):
             raise CompareError(f"{which}: {name} takes {value.size} values; compare needs one "
                                "system (select one first)")
         out[name] = float(value.reshape(()))
+    # An optional term of the rig (a Coulomb friction: `springwing fit`'s fitted.toml, a sweep
+    # with a `friction` key) enters the simulated system; absent, it stays absent.
+    for name in optional_parameter_names("series", "dimensional"):
+        if name in ds.coords and np.asarray(ds[name].values).size == 1:
+            out[name] = float(np.asarray(ds[name].values).reshape(()))
     return out
 
 
@@ -134,7 +140,8 @@ def compare(measured, simulated, config=SolverConfig()):
 
     - `measured`: an analysed experiment (`analyse`), or any dimensional series sweep.
     - `simulated`: a dimensional series sweep (`springwing sweep`) over `motor_amplitude` and
-      `frequency`; its scalar `inertia`, `stiffness`, `drag`, `loss` define the simulated system.
+      `frequency`; its scalar `inertia`, `stiffness`, `drag`, `loss` (and `friction`, where it
+      has one) define the simulated system.
     - `config`: the engine's settings for the exact simulated resonance.
 
     **Returns:** a `Comparison`. Raises `CompareError` for Datasets of another kind, or without a
@@ -153,9 +160,11 @@ def compare(measured, simulated, config=SolverConfig()):
                            f"{', '.join(f'{a:g}' for a in s_amps)} deg)")
     n = len(common)
     full = {k: jnp.full(n, v, dtype=jnp.float64) for k, v in sim_sys.items()}
+    optional = {k: full[k] for k in optional_parameter_names("series", "dimensional")
+                if k in full}
     system = SeriesSpringWing(full["inertia"], full["stiffness"], full["drag"], full["loss"],
                               jnp.deg2rad(jnp.asarray(common, dtype=jnp.float64)),
-                              jnp.ones(n, dtype=jnp.float64))
+                              jnp.ones(n, dtype=jnp.float64), **optional)
     res = jax.device_get(_resonances(system, config))
     freqs = np.asarray(measured["frequency"].values, dtype=float)
     gain = measured["gain"].transpose("motor_amplitude", "frequency")

@@ -355,7 +355,7 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
         raise TypeError("fit needs a MeasuredResponse (measured_response of a Dataset)")
     model = response.model
     names = system_parameters(model)
-    fixed = {k: float(v) for k, v in fixed.items()}
+    fixed = {k: float(v) for k, v in fixed.items() if v is not None}
     initial = {k: float(v) for k, v in initial.items()}
     _check_request(model, names, fixed, initial)
     declared = parameters(model_class(model, "dimensional"))
@@ -371,6 +371,10 @@ def fit(response: MeasuredResponse, fixed: dict, initial: dict, *,
         raise FitError(f"{len(free)} free parameters need more than {len(free) / 2:g} trials "
                        "(each gives a gain and a phase)")
     start = {**declared_defaults(model), **fixed, **initial}
+    # A term the rig may lack and the request leaves at its default `None` (a friction) is
+    # absent from the model: not a parameter of this fit.
+    names = tuple(k for k in names if start[k] is not None)
+    start = {k: start[k] for k in names}
     problem = _Problem(model, names, config)
     free_idx = [names.index(k) for k in free]
     run = _run(problem, _data(response, names, start, free), free_idx, rtol, atol, max_steps)
