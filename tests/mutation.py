@@ -92,8 +92,9 @@ MUTANTS = [
      "return -_small_inverse(jac) @ dr",
      "return -_small_inverse(jac.T) @ dr"),
     ("Q from the half-power width instead of the half-maximum", "_maximise.py",
-     "below = (vals < v / 2) & (idx < i_peak)\n        half = jnp.where(end_peak, v / 2, c.half)",
-     "below = (vals < v / 2**0.5) & (idx < i_peak)\n"
+     "below = (vals < v / 2) & (idx < i_peak) & (idx > last_bad)\n"
+     "        half = jnp.where(end_peak, v / 2, c.half)",
+     "below = (vals < v / 2**0.5) & (idx < i_peak) & (idx > last_bad)\n"
      "        half = jnp.where(end_peak, v / 2**0.5, c.half)"),
     ("CLI motor amplitude not converted from degrees", "_parameters.py",
      'args["motor_amplitude"] = jnp.deg2rad(args["motor_amplitude"])',
