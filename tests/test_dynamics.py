@@ -287,12 +287,13 @@ def _step_transients(models, same_method):
 def _transients_of(model, same_method):
     """One point's step response (20% step) by the fixed-step path (`SWEEP_TRANSIENT`: the
     engine's Dopri8 scan) and by the adaptive diffrax transient, from one pair of steady
-    states; if `same_method`, also the same fixed-step method by diffrax: from the same state
-    at the step, the fixed-step `transient` on the same nodes (the path the step response
-    took before the engine's scan), as per-period amplitudes and net work."""
+    states; if `same_method`, also the same fixed-step method by diffrax: Dopri8 on the same
+    nodes (`StepTo` from the old orbit's velocity reversal to the step, then the fixed-step
+    `transient`, the path the step response took before the engine's scan), as per-period
+    amplitudes and net work (points that need no substeps, as these)."""
+    import diffrax as dfx
+
     from springwing_jax.dynamics._drives import AmplitudeStep
-    from springwing_jax.dynamics._plant import plant_of
-    from springwing_jax.dynamics._simulate import carry_to_period_end
     from springwing_jax.dynamics._step import SWEEP_TRANSIENT, _response, _steady_pair
 
     config = sw.SolverConfig()
@@ -302,13 +303,15 @@ def _transients_of(model, same_method):
     if not same_method:
         return fast, adaptive
     system, _, new, (phase0, p0), _, _, work_after = pair
-    # The old orbit at the step, as the fixed-step path starts from it (carried adaptively
-    # from the velocity reversal).
-    y_step, _ = carry_to_period_end(plant_of(system, 1.0), phase0, p0)
+    tau0 = jnp.mod(phase0, 2 * jnp.pi) - 2 * jnp.pi
+    y0 = jnp.stack([p0] + [jnp.zeros_like(p0)] * 6)
+    nodes = jnp.linspace(tau0, 0.0, SWEEP_TRANSIENT.steps_per_period + 1)
+    pre = dfx.diffeqsolve(dfx.ODETerm(system.canonical().vector_field), dfx.Dopri8(), tau0,
+                          0.0, None, y0, stepsize_controller=dfx.StepTo(nodes))
     s, w = system.angle_scale(), system.omega
     ts = jnp.arange(FAST_PERIODS + 1.0) * 2 * jnp.pi / w
     run = dy.transient(system, ts, drive=AmplitudeStep(jnp.zeros_like(new), new),
-                       initial=s * jnp.stack([y_step[0], w * y_step[1]]),
+                       initial=s * jnp.stack([pre.ys[-1, 0], w * pre.ys[-1, 1]]),
                        config=SWEEP_TRANSIENT)
     same_amps = s * jnp.hypot(jnp.diff(run.fourier_sin), jnp.diff(run.fourier_cos)) / jnp.pi
     fast_work = fast.transient_energy + FAST_PERIODS * work_after

@@ -317,14 +317,31 @@ def _response(pair, periods, transient_config, config):
         # angle in units of `s`, the old motor amplitude; parallel: torque in units of
         # `I w^2 s`, the old torque amplitude). The old orbit is carried from its velocity
         # reversal to the step adaptively (its span is the point's own).
-        y0, carried = carry_to_period_end(plant_of(system, 1.0), phase0, angle0)
         osc = system.canonical()
         steps = transient_config.steps_per_period
+        tab = _tableau(transient_config.solver)
         amplitude = jnp.where(converged, jnp.maximum(amp0, amp1) / s0, 0.0)
         sub, resolved = transient_substeps(osc, amplitude, steps, config.max_substeps)
+        need = sub > 1
+        zero = jnp.zeros_like(angle0)
+
+        def fixed():
+            # From the reversal to the step in `steps` equal steps (a traced span): enough
+            # where the point's rates need no substeps.
+            y = integrate(lambda sc, y: osc.rates(sc, y)[:2], tau0, (angle0, zero), -tau0,
+                          steps, tab)
+            return jnp.stack(y), jnp.ones_like(need)
+
+        def adaptive():
+            y, ok = carry_to_period_end(plant_of(system, 1.0), phase0, angle0)
+            y_fixed, _ = fixed()
+            return jnp.where(need, y, y_fixed), jnp.where(need, ok, True)
+
+        # A batch none of whose points needs substeps keeps the fixed first piece (and its
+        # cost); a point's result does not depend on its batch.
+        y0, carried = jax.lax.cond(batch_max(need.astype(jnp.int32)) > 0, adaptive, fixed)
         fs, fc, work, success = fixed_step_transient(
-            osc, new / old, (y0[0], y0[1]), periods, steps, _tableau(transient_config.solver),
-            sub, config.max_substeps)
+            osc, new / old, (y0[0], y0[1]), periods, steps, tab, sub, config.max_substeps)
         success = success & carried & resolved
     # Per-period first harmonic from the period's Fourier integrals (canonical), in units of
     # `system`'s angle scale; works in its canonical work unit.
