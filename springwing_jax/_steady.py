@@ -154,15 +154,21 @@ def _harmonic_balance(osc, solve_drive):
     """Describing-function estimate `(tau0, p0, drive)` of the orbit.
 
     With `p = G sin(tau + psi)` the drag's first harmonic is `(8 c G / 3 pi) p'`, so the
-    linearised impedance is `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi)`.
+    linearised impedance is `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi)`. A Coulomb friction
+    `mu` adds its first harmonic `(4 mu / (pi G)) p'`: `Z(G)` gains `i 4 mu / (pi G)`, and for a
+    given drive `|G Z(G)| = |F|` becomes `g(G) = G^2 ((K - 1)^2 + d^2) + phi (2 G d + phi) - F^2`,
+    `d = gamma K + beta G`, `phi = 4 mu / pi`, still convex and increasing for `G > 0`. The
+    friction's terms are added only where it is present (a static branch), so a model without
+    it traces the start it had before. (A drive too weak to move the wing, `F <= phi`, has no
+    solution; such a point sticks and is flagged.)
     """
-    if osc.friction is not None:
-        return _harmonic_balance_friction(osc, solve_drive)
     unit_force = osc.drive_unit_forcing()
     beta = 8 * osc.drag / (3 * jnp.pi)
+    phi = None if osc.friction is None else 4 * osc.friction / jnp.pi
     detuning = osc.stiffness - 1
     if solve_drive:
-        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta)
+        damping = osc.loss * osc.stiffness + beta
+        z = jax.lax.complex(detuning, damping if phi is None else damping + phi)
         gain, drive = jnp.ones_like(osc.drag), jnp.abs(z) / jnp.abs(unit_force)
     else:
         drive = osc.drive
@@ -176,43 +182,12 @@ def _harmonic_balance(osc, solve_drive):
             damping = damping0 + beta * gain
             g = gain**2 * (detuning**2 + damping**2) - force**2
             dg = 2 * gain * (detuning**2 + damping**2) + 2 * gain**2 * damping * beta
+            if phi is not None:
+                g = g + phi * (2 * gain * damping + phi)
+                dg = dg + 2 * phi * (damping + beta * gain)
             gain = gain - g / jnp.where(dg > 0, dg, 1.0)
-        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta * gain)
-    psi = jnp.angle(unit_force / z)
-    return jnp.pi / 2 - psi, gain, drive
-
-
-def _harmonic_balance_friction(osc, solve_drive):
-    """`_harmonic_balance` with a Coulomb friction `mu`, whose first harmonic on
-    `p = G sin(tau + psi)` is `(4 mu / (pi G)) p'`: `Z(G) = (K - 1) + i (gamma K + 8 c G / 3 pi
-    + 4 mu / (pi G))`. For a given drive `|G Z(G)| = |F|` is solved by the same Newton
-    iteration on `g(G) = G^2 ((K - 1)^2 + d^2) + phi (2 G d + phi) - F^2`, `d = gamma K +
-    beta G`, `phi = 4 mu / pi`, convex and increasing for `G > 0`. Written so that with
-    `mu = 0` every operation is `_harmonic_balance`'s plus an exact `+ 0`: the start, and so
-    the solve, are bitwise those without the term. (A drive too weak to move the wing,
-    `F <= phi`, has no solution; such a point sticks and is flagged.)"""
-    unit_force = osc.drive_unit_forcing()
-    beta = 8 * osc.drag / (3 * jnp.pi)
-    phi = 4 * osc.friction / jnp.pi
-    detuning = osc.stiffness - 1
-    if solve_drive:
-        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta + phi)
-        gain, drive = jnp.ones_like(osc.drag), jnp.abs(z) / jnp.abs(unit_force)
-    else:
-        drive = osc.drive
-        force = drive * jnp.abs(unit_force)
-        upper_linear = force / jnp.sqrt(detuning**2 + (osc.loss * osc.stiffness) ** 2 + 1e-300)
-        upper_drag = jnp.sqrt(force / jnp.maximum(beta, 1e-300))
-        gain = jnp.minimum(upper_linear, upper_drag)
-        damping0 = osc.loss * osc.stiffness
-        for _ in range(30):
-            damping = damping0 + beta * gain
-            g = gain**2 * (detuning**2 + damping**2) - force**2 + phi * (
-                2 * gain * damping + phi)
-            dg = 2 * gain * (detuning**2 + damping**2) + 2 * gain**2 * damping * beta + (
-                2 * phi * (damping + beta * gain))
-            gain = gain - g / jnp.where(dg > 0, dg, 1.0)
-        z = jax.lax.complex(detuning, osc.loss * osc.stiffness + beta * gain + phi / gain)
+        imag = osc.loss * osc.stiffness + beta * gain
+        z = jax.lax.complex(detuning, imag if phi is None else imag + phi / gain)
     psi = jnp.angle(unit_force / z)
     return jnp.pi / 2 - psi, gain, drive
 
