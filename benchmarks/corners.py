@@ -190,8 +190,7 @@ def dynamics_corners(periods=6):
             flow_amplitude=rel(flow.wing_amplitude, ref["amplitude"]),
             flow_phase=float(np.max(np.abs(np.asarray(flow.phase) - ref["phase"]))),
             flow_efficiency=rel(flow.efficiency, ref["efficiency"]),
-            # (absent before the flow orbit had an estimate: the old engine, run with
-            # `PYTHONPATH=OLD_TREE python benchmarks/corners.py --dynamics`)
+            # (absent from a `FlowSteadyState` older than the estimate)
             flow_error_estimate_max=float(np.max(np.asarray(
                 getattr(flow, "error_estimate", np.nan)))),
             step_converged=int(np.sum(fixed.converged)),
