@@ -232,16 +232,19 @@ def test_jacobian_against_finite_differences(fitted, analysed):
     """The weighted Jacobian the fit's statistics use (the solver's last linearisation, by the
     implicit function theorem) against central differences of the residuals in `ln p`."""
     response = analysed[1]
-    names = system_parameters("series")
     start = {**FIXED, **{k: fitted.parameters[k].estimate for k in ("drag", "loss")}}
+    # as `fit` does: a term the rig may lack (a friction) left at its absent default is no
+    # parameter of this fit
+    names = tuple(k for k in system_parameters("series") if k in start)
     data = _fit._data(response, names, start, ("drag", "loss"))
     problem = _fit._Problem("series", names, _fit.FIT_CONFIG)
-    run = _fit._run(problem, data, [2, 3], 1e-10, 1e-10, 100)
+    run = _fit._run(problem, data, [names.index("drag"), names.index("loss")], 1e-10, 1e-10,
+                    100)
     residuals = jax.jit(lambda u: problem.residuals(u, data)[0])
     u0 = jnp.asarray(run["u"])
     h = 1e-5
     fd = np.stack([(residuals(u0.at[i].add(h)) - residuals(u0.at[i].add(-h))) / (2 * h)
-                   for i in (2, 3)], axis=1)
+                   for i in (names.index("drag"), names.index("loss"))], axis=1)
     scale = np.max(np.abs(fd), axis=0)
     np.testing.assert_allclose(run["jac"] / scale, fd / scale, atol=1e-6)
 
