@@ -18,6 +18,13 @@ reversal and, on an orbit with one reversal per half period, the wing moves one 
 it, so there `sign(p')` is the constant `direction = -sign(p0)` (`from_reversal`): the term is a
 constant torque on each half period, exact, with no smoothing.
 
+A cubic spring `k3` (docs/model.md §2.6) makes the spring torque `K d + K3 d^3` on the
+deflection `d` (`m - p` series, `p` parallel), `K3 = k3 s^2 / (I w^2)`: the optional field
+`cubic`, absent (`None`) by default, like the friction, so a linear model traces the program
+it had before. The spring stays odd and conservative: the half-wave symmetry, the shooting and
+the energy balance hold unchanged (its work over a period is zero, and the motor power already
+carries its torque).
+
 Working in this form keeps every integration well scaled (one period is `2 pi` long and angles
 are O(1)) whatever the dimensional units.
 """
@@ -52,6 +59,8 @@ class CanonicalOscillator(eqx.Module):
       friction term, nothing of it traced.
     - `direction`: the sign of `p'` the friction opposes, `+-1`, constant over the integrated
       half period (`from_reversal`); `None` (default) for `sign(p')` itself.
+    - `cubic`: cubic stiffness `K3` (canonical, any sign): the spring torque is
+      `K d + K3 d^3`; `None` (default): a linear spring, nothing of the term traced.
     """
 
     stiffness: jnp.ndarray
@@ -61,6 +70,7 @@ class CanonicalOscillator(eqx.Module):
     series: bool = eqx.field(static=True)
     friction: jnp.ndarray | None = None
     direction: jnp.ndarray | None = None
+    cubic: jnp.ndarray | None = None
 
     @property
     def state_size(self):
@@ -130,13 +140,25 @@ class CanonicalOscillator(eqx.Module):
         if self.series:
             m, mdot = self.motor(sc)
             elastic = self.stiffness * (m - p)
+            if self.cubic is not None:
+                elastic = elastic + self.cubic * (m - p) ** 3
             structural = self.loss * self.stiffness * (mdot - v)
             motor = elastic + structural
         else:
             elastic = self.stiffness * p
+            if self.cubic is not None:
+                elastic = elastic + self.cubic * p**3
             structural = self.loss * self.stiffness * v
             motor = self.drive * sc[0]
         return motor, aero, structural, elastic
+
+    def spring_slope(self, sc, p):
+        """`-d(acceleration)/dp` of the spring: `K`, or `K + 3 K3 d^2` with a cubic term (`d`
+        the deflection), for the variational equation (`_floquet.with_variations`)."""
+        if self.cubic is None:
+            return self.stiffness
+        d = self.motor(sc)[0] - p if self.series else p
+        return self.stiffness + 3 * self.cubic * d**2
 
     def acceleration(self, sc, p, v):
         motor, aero, structural, elastic = self.torques(sc, p, v)

@@ -36,18 +36,21 @@ def with_variations(osc, rates):
     of `(p, p')`: four more states, appended last, the columns `(dp, dp')` per unit `dp0` and
     per unit `dp0'` (start them at `VARIATIONS_START`).
 
-    For both models the acceleration's partials are `-K` (angle) and `-(gamma K + 2 c |p'|)`
-    (velocity). Integrating this with the orbit costs four states, where forward mode through
-    the flow (`jax.jacfwd`) costs as much as the whole solve again under `vmap`; `solve_point`
-    integrates it in the same pass as the observables (`_observables.period_observables`).
+    For both models the acceleration's partials are `-K` (angle; `-(K + 3 K3 d^2)` with a cubic
+    spring, `d` its deflection) and `-(gamma K + 2 c |p'|)` (velocity). Integrating this with
+    the orbit costs four states, where forward mode through the flow (`jax.jacfwd`) costs as
+    much as the whole solve again under `vmap`; `solve_point` integrates it in the same pass
+    as the observables (`_observables.period_observables`).
     """
 
     def augmented(sc, y):
         base, (a, b, c, d) = y[:-4], y[-4:]
         v = base[1]
         damping = osc.loss * osc.stiffness + 2 * osc.drag * jnp.abs(v)
-        return tuple(rates(sc, base)) + (b, -osc.stiffness * a - damping * b, d,
-                                         -osc.stiffness * c - damping * d)
+        # With a cubic spring the angle's partial is `-(K + 3 K3 d^2)` (`spring_slope`).
+        stiffness = osc.stiffness if osc.cubic is None else osc.spring_slope(sc, base[0])
+        return tuple(rates(sc, base)) + (b, -stiffness * a - damping * b, d,
+                                         -stiffness * c - damping * d)
 
     return augmented
 

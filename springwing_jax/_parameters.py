@@ -35,7 +35,12 @@ UNITS = {name: _USER_UNITS.get(name, meta["unit"]) for name, meta in _DECLARED.i
 """User unit of every parameter (the models' units, motor amplitudes in degrees)."""
 
 NONNEGATIVE = frozenset(name for name, meta in _DECLARED.items() if meta["nonnegative"])
-"""Parameters that may be zero; all others must be strictly positive (declared by the models)."""
+"""Parameters that may be zero; all others must be strictly positive (declared by the models),
+except the `SIGNED` ones."""
+
+SIGNED = frozenset(name for name, meta in _DECLARED.items() if meta.get("signed"))
+"""Parameters that may be any finite number (`cubic_stiffness`: negative is a softening
+spring)."""
 
 FLOW = {f"flow_{name}": meta for name, meta in parameters(Flow).items()}
 """Sweep keys of an external flow (`flow_speed`, `flow_radius`), declared by `dynamics.Flow`:
@@ -105,8 +110,10 @@ declares describes the rig (`system_parameters`)."""
 
 def system_parameters(model):
     """The parameters that describe a dimensional `model`'s rig (every declared one but the
-    drive, the optional ones such as `friction` last), in the model's order: what `springwing
-    fit` can fix or free."""
+    drive, the optional ones such as `friction` last, the signed `cubic_stiffness` left out), in
+    the model's order: what `springwing fit` can fix or free."""
     drive = DRIVES[model]
     names = parameter_names(model, "dimensional") + optional_parameter_names(model, "dimensional")
-    return tuple(n for n in names if n not in drive)
+    # A signed parameter (the cubic stiffness) is no rig parameter the fit can take: it fits
+    # log-parameters.
+    return tuple(n for n in names if n not in drive and n not in SIGNED)

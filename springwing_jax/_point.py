@@ -206,6 +206,8 @@ def _benign(ss):
     stand_in = (o.stiffness, o.loss, o.drag, o.drive, ss.phase_start, ss.angle_start)
     values = (1.0, 1.0, 0.1, 0.1, 0.0, 0.1)
     new = tuple(jnp.where(bad, v, jnp.asarray(a, float)) for a, v in zip(stand_in, values))
+    if o.cubic is not None:
+        ss = eqx.tree_at(lambda s: s.oscillator.cubic, ss, jnp.where(bad, 0.0, o.cubic))
     return eqx.tree_at(lambda s: (s.oscillator.stiffness, s.oscillator.loss, s.oscillator.drag,
                                   s.oscillator.drive, s.phase_start, s.angle_start), ss, new)
 
@@ -223,9 +225,16 @@ def _fastest_rate(osc, amplitude):
     """The point's fastest rate per unit drive phase: structural damping `gamma K`, the drag's
     linearisation `2 c A` at the orbit's amplitude `A`, and twice the spring's `sqrt(K)` (an
     oscillation must be resolved, not only kept stable). A Coulomb friction adds none: on each
-    half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10)."""
-    return jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
+    half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10). A
+    cubic spring's rate is that of its slope at the largest deflection."""
+    rate = jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
                        2 * jnp.sqrt(osc.stiffness))
+    if osc.cubic is not None:
+        # A cubic spring's stiffest slope `|K + 3 K3 d^2|` at the largest deflection, at most
+        # `A + D` (series) or `A` (parallel).
+        d = amplitude + osc.drive if osc.series else amplitude
+        rate = jnp.maximum(rate, 2 * jnp.sqrt(jnp.abs(osc.stiffness + 3 * osc.cubic * d**2)))
+    return rate
 
 
 def _substeps_needed(osc, config, result, amplitude, substeps):

@@ -24,7 +24,7 @@ from ._integrate import integrate
 # The oscillator's inexact fields, in the order a tangent may carry them; then its optional
 # ones, present only where the oscillator has the term (`present_fields`).
 FIELDS = ("stiffness", "loss", "drag", "drive")
-OPTIONAL_FIELDS = ("friction",)
+OPTIONAL_FIELDS = ("friction", "cubic")
 ALL_FIELDS = FIELDS + OPTIONAL_FIELDS
 
 

@@ -162,6 +162,8 @@ def _harmonic_balance(osc, solve_drive):
     it traces the start it had before. (A drive too weak to move the wing, `F <= phi`, has no
     solution; such a point sticks and is flagged.)
     """
+    if osc.cubic is not None:
+        return _harmonic_balance_cubic(osc, solve_drive)
     unit_force = osc.drive_unit_forcing()
     beta = 8 * osc.drag / (3 * jnp.pi)
     phi = None if osc.friction is None else 4 * osc.friction / jnp.pi
@@ -190,6 +192,42 @@ def _harmonic_balance(osc, solve_drive):
         z = jax.lax.complex(detuning, imag if phi is None else imag + phi / gain)
     psi = jnp.angle(unit_force / z)
     return jnp.pi / 2 - psi, gain, drive
+
+
+# Fixed-point rounds of the cubic spring's describing function (`_harmonic_balance_cubic`).
+_CUBIC_ROUNDS = 16
+
+
+def _harmonic_balance_cubic(osc, solve_drive):
+    """`_harmonic_balance` with a cubic spring: its describing function, the effective
+    stiffness `K + (3/4) K3 A_d^2` on a deflection of amplitude `A_d` (the first harmonic of
+    `d^3` on `d = A_d sin(.)` is `(3/4) A_d^2 d`; docs/model.md §2.6).
+
+    `A_d` is found by a damped fixed-point iteration: the linear start of an oscillator whose
+    stiffness is the effective one (its loss factor rescaled so that the structural damping
+    `gamma K` stays), then `A_d` from that orbit (`G` parallel; `|D - G e^{i psi}|` series).
+    Where the response folds, the describing function has several solutions and this finds
+    one: it is a start for the shooting, not a branch (`springwing_jax.continuation`).
+    """
+    base = dataclasses.replace(osc, cubic=None)
+    floor = 0.05 * osc.stiffness  # keep a softening spring's effective stiffness positive
+
+    def linear_at(amplitude):
+        k_eff = jnp.maximum(osc.stiffness + 0.75 * osc.cubic * amplitude**2, floor)
+        lin = dataclasses.replace(base, stiffness=k_eff, loss=osc.loss * osc.stiffness / k_eff)
+        return _harmonic_balance(lin, solve_drive)
+
+    def deflection(start):
+        tau0, gain, drive = start
+        if not osc.series:
+            return gain
+        cos_psi = jnp.sin(tau0)  # psi = pi / 2 - tau0
+        return jnp.sqrt(jnp.maximum(drive**2 + gain**2 - 2 * drive * gain * cos_psi, 0.0))
+
+    amplitude = deflection(_harmonic_balance(base, solve_drive))
+    for _ in range(_CUBIC_ROUNDS):
+        amplitude = 0.5 * amplitude + 0.5 * deflection(linear_at(amplitude))
+    return linear_at(amplitude)
 
 
 class _BroydenState(eqx.Module):

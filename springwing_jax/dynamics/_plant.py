@@ -42,7 +42,9 @@ class Plant(eqx.Module):
     **Fields:** `stiffness` `K`, `loss` `gamma`, `drag` `c`, `drive` `D` (canonical), `flow`
     `u`, `angle_scale` `s` (rad), `omega` (the model's angular drive frequency `w0`; 1 for
     non-dimensional models), `inertia` (1 for non-dimensional models), `amplitude_unit` (model
-    units of one canonical drive unit), `series`, `dimensional` (static).
+    units of one canonical drive unit), `series`, `dimensional` (static); the optional
+    `friction` `mu` and cubic stiffness `cubic` `K3` (`None` where the model has no such term;
+    with `cubic` the spring torque is `K d + K3 d^3` on its deflection `d`).
     """
 
     stiffness: jnp.ndarray
@@ -57,6 +59,7 @@ class Plant(eqx.Module):
     series: bool = eqx.field(static=True)
     dimensional: bool = eqx.field(static=True)
     friction: jnp.ndarray | None = None
+    cubic: jnp.ndarray | None = None
 
     @property
     def size(self):
@@ -101,11 +104,15 @@ class Plant(eqx.Module):
         if self.series:
             m, mdot = d * sin, dd * sin + d * r * cos
             elastic = self.stiffness * (m - p)
+            if self.cubic is not None:
+                elastic = elastic + self.cubic * (m - p) ** 3
             structural = damping * (mdot - v)
             motor = elastic + structural
         else:
             m, mdot = d * sin, v
             elastic = self.stiffness * p
+            if self.cubic is not None:
+                elastic = elastic + self.cubic * p**3
             structural = damping * v
             motor = m
         return motor, aero, structural, elastic, mdot, m, phase
@@ -207,5 +214,5 @@ def plant_of(model, drive_value, flow=None):
         stiffness=osc.stiffness, loss=osc.loss, drag=osc.drag,
         drive=jnp.asarray(drive_value, float) + 0 * osc.stiffness, flow=u, angle_scale=s,
         omega=w0, inertia=inertia, amplitude_unit=unit, series=model.series,
-        dimensional=model.dimensional, friction=osc.friction,
+        dimensional=model.dimensional, friction=osc.friction, cubic=osc.cubic,
     )

@@ -16,26 +16,27 @@ from jaxtyping import ArrayLike, Real
 _KEY = "springwing_parameter"
 
 
-def parameter(unit, description, *, nonnegative=False, optional=False):
+def parameter(unit, description, *, nonnegative=False, optional=False, signed=False):
     """An `eqx.field` declaring a model parameter: its SI `unit` (angles in rad), a one-line
-    `description`, and whether it may be zero (`nonnegative`; otherwise it must be positive).
-    Every parameter must be finite.
+    `description`, and whether it may be zero (`nonnegative`; otherwise it must be positive)
+    or any finite number (`signed`, e.g. a softening cubic stiffness). Every parameter must be
+    finite.
 
     An `optional` parameter is keyword-only and defaults to `None`: the term it sets is then
     absent from the model's equation, statically (`None` is no leaf of the pytree, so a model
     without it traces and compiles to the program it had before the term existed), where an
     explicit value, zero included, puts the term in. The CLI and sweep files may leave it out.
     """
+    meta = dict(unit=unit, description=description, nonnegative=nonnegative, optional=optional,
+                signed=signed)
     if optional:
-        return eqx.field(default=None, kw_only=True, metadata={_KEY: dict(
-            unit=unit, description=description, nonnegative=nonnegative, optional=True)})
-    return eqx.field(metadata={_KEY: dict(unit=unit, description=description,
-                                          nonnegative=nonnegative, optional=False)})
+        return eqx.field(default=None, kw_only=True, metadata={_KEY: meta})
+    return eqx.field(metadata={_KEY: meta})
 
 
 def parameters(model):
-    """`{name: {"unit", "description", "nonnegative", "optional"}}` of a model class or
-    instance, in order."""
+    """`{name: {"unit", "description", "nonnegative", "optional", "signed"}}` of a model class
+    or instance, in order."""
     cls = model if isinstance(model, type) else type(model)
     return {f.name: f.metadata[_KEY] for f in dataclasses.fields(cls) if _KEY in f.metadata}
 
@@ -117,7 +118,8 @@ class AbstractSpringWing(eqx.Module):
         for name, meta in parameters(self).items():
             if meta["optional"] and getattr(self, name) is None:
                 continue
-            check_field(name, getattr(self, name), positive=not meta["nonnegative"],
+            check_field(name, getattr(self, name),
+                        positive=not (meta["nonnegative"] or meta["signed"]),
                         nonnegative=meta["nonnegative"])
 
     @property
@@ -128,7 +130,9 @@ class AbstractSpringWing(eqx.Module):
 class AbstractDimensional(AbstractSpringWing):
     """A dimensional system: inertia, spring, drag and loss (SI units), plus the drive that each
     subclass adds (its amplitude, then `frequency` in Hz, `w = 2 pi f`), and the keyword-only
-    Coulomb `friction` (N m; default `None`, no friction term; docs/model.md §2.5)."""
+    Coulomb `friction` (N m; default `None`, no friction term; docs/model.md §2.5) and
+    `cubic_stiffness` `k3` (N m/rad^3, any sign; default `None`, a linear spring; docs/model.md
+    §2.6)."""
 
     inertia: Real[ArrayLike, "*batch"] = parameter("kg m^2", "total inertia I")
     stiffness: Real[ArrayLike, "*batch"] = parameter("N m/rad", "spring stiffness k")
@@ -139,6 +143,9 @@ class AbstractDimensional(AbstractSpringWing):
     friction: Real[ArrayLike, "*batch"] | None = parameter(
         "N m", "Coulomb bearing friction torque f (a torque -f sign(th') on the wing)",
         nonnegative=True, optional=True)
+    cubic_stiffness: Real[ArrayLike, "*batch"] | None = parameter(
+        "N m/rad^3", "cubic spring stiffness k3: spring torque k d + k3 d^3 on the deflection d "
+        "(negative: softening)", signed=True, optional=True)
 
     dimensional = True
 
@@ -153,3 +160,10 @@ class AbstractDimensional(AbstractSpringWing):
         if self.friction is None:
             return None
         return self.friction / (self.inertia * self.omega**2 * self.angle_scale())
+
+    def canonical_cubic(self):
+        """The cubic stiffness in canonical units, `k3 s^2 / (I w^2)` (docs/model.md §2.6), or
+        `None` where the model's spring is linear."""
+        if self.cubic_stiffness is None:
+            return None
+        return self.cubic_stiffness * self.angle_scale() ** 2 / (self.inertia * self.omega**2)

@@ -36,4 +36,5 @@ class ParallelSpringWing(AbstractDimensional):
         k_hat = self.stiffness / (self.inertia * self.omega**2)
         c = self.drag * self.angle_scale() / self.inertia
         return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=False,
-                                   friction=self.canonical_friction())
+                                   friction=self.canonical_friction(),
+                                   cubic=self.canonical_cubic())

@@ -40,4 +40,5 @@ class SeriesSpringWing(AbstractDimensional):
         k_hat = self.stiffness / (self.inertia * self.omega**2)
         c = self.drag * self.motor_amplitude / self.inertia
         return CanonicalOscillator(k_hat, self.loss, c, jnp.ones_like(k_hat), series=True,
-                                   friction=self.canonical_friction())
+                                   friction=self.canonical_friction(),
+                                   cubic=self.canonical_cubic())

@@ -40,6 +40,7 @@ from .._parameters import (
     FORMS,
     MODELS,
     NONNEGATIVE,
+    SIGNED,
     optional_parameter_names,
     parameter_names,
 )
@@ -162,7 +163,7 @@ def _axis(key, value, budget=MAX_POINTS):
 
 
 def _check_values(key, arr):
-    if FLOW.get(key, {}).get("signed"):
+    if FLOW.get(key, {}).get("signed") or key in SIGNED:
         return  # any finite number (checked by `_number`)
     positive = key not in NONNEGATIVE
     bad = ~(arr > 0) if positive else ~(arr >= 0)
@@ -267,8 +268,9 @@ def parse_sweep(data, source=""):
                 f"grid.{key}: unknown parameter for a {form} {model} system "
                 f"(expected {', '.join(names + optional)})"
             )
-    if analysis in _NO_FRICTION and any(k in grid for k in optional):
-        key = next(k for k in optional if k in grid)
+    frictions = tuple(k for k in optional if k in ("friction", "reduced_friction"))
+    if analysis in _NO_FRICTION and any(k in grid for k in frictions):
+        key = next(k for k in frictions if k in grid)
         raise SweepError(f"grid.{key}: the {analysis} analysis has no friction term; "
                          f"remove {key}")
     for key in names:
