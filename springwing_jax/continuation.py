@@ -1,0 +1,620 @@
+"""Frequency-response continuation: whole branches of periodic orbits, with their folds.
+
+With a cubic spring (docs/model.md §2.6) the steady response of a drive frequency need not be
+unique: past a critical drive the response curve folds over, with two stable orbits and an
+unstable one between them. `response_curve` follows the curve through its folds by
+pseudo-arclength continuation of the half-period shooting residual (M14) with the parameter as
+one more unknown (docs/model.md §5.12):
+
+- unknowns `y = (tau0, p0, u)`, `u = (lambda - lambda_0) / |lambda_1 - lambda_0|` the scaled
+  parameter; the residual `r(tau0, p0; lambda)` of `_residual.residual` on the model at
+  `lambda`;
+- tangent: the null vector of `[dr/dx | dr/du]` (two rows, three columns: their cross
+  product), oriented along the previous one; the Jacobians are the engine's exact ones
+  (`_residual.residual_jacobians`: by the unknowns and by the oscillator's fields, chained to
+  the model parameter by forward mode through `model.canonical()`);
+- predictor `y + ds t`, corrector Newton on `(r, t . (y - y_pred))` (the bordered system);
+- step length adapted to the corrector's iterations and to the turn of the tangent.
+
+Events along the branch are located on the same corrector: folds (turning points of the
+parameter, where the tangent's parameter component changes sign and an eigenvalue of the
+symmetric half map `H(y) = -Phi(y)` passes +1) by regula falsi on that component, to 1e-8 or
+better in the parameter; symmetry-breaking points (an eigenvalue of `H` passing -1) by regula
+falsi on `det(I + DH)`. A damped orbit has `det DH^2 < 1` (Liouville, (M27)), so a complex
+pair cannot leave the unit circle: stability changes only at those two kinds of events.
+
+Resolution. The branch is integrated at one fixed resolution (steps per half period), so that
+the points are samples of one smooth curve and its events are located on it. By default it is
+the floor `SolverConfig.steps`, unless a point of the branch fails the engine's per-point rule
+there (its rate or its error estimate, docs/model.md §5.10): then the whole branch is
+continued again at the finest resolution that rule asks for over the span (a power of two
+times the floor, at most `steps * max_substeps`). `ContinuationConfig(steps=...)` fixes it
+instead. Every point reports its own `error_estimate` and whether the rule accepts it
+(`accurate`).
+"""
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from ._floquet import half_period_jacobian
+from ._observables import period_observables
+from ._point import _STEP_RATE, _fastest_rate
+from ._residual import present_fields, residual, residual_jacobians
+from ._steady import SolverConfig, Status, SteadyState, solve_canonical
+from .models import ParallelSpringWing, SeriesSpringWing
+from .models._base import require_point
+
+
+class ContinuationConfig(eqx.Module):
+    """Settings of `response_curve`.
+
+    **Fields** (all static):
+
+    - `steps`: Runge-Kutta steps per half period for the whole branch, or `None` (default):
+      the floor `solver.steps`, refined for the branch where its points ask for it (module
+      docstring).
+    - `initial_step`, `min_step`, `max_step`: arclength steps, in the scaled unknowns
+      `(tau0, p0, u)` (`u` the parameter over the span's length).
+    - `max_points`: the most points of a branch (a longer one is reported incomplete).
+    - `newton_tol`: the corrector stops when every component of its step is below this.
+    - `newton_iterations`: the corrector's iteration cap.
+    - `max_turn`: the largest angle (rad) between successive tangents; a step that turns more
+      is retried shorter.
+    - `event_tol`: the events' tolerance in arclength (their parameter is then far inside
+      1e-8: a fold's parameter is quadratic in its arclength).
+    """
+
+    steps: int | None = eqx.field(static=True, default=None)
+    initial_step: float = eqx.field(static=True, default=0.01)
+    min_step: float = eqx.field(static=True, default=1e-7)
+    max_step: float = eqx.field(static=True, default=0.05)
+    max_points: int = eqx.field(static=True, default=4000)
+    newton_tol: float = eqx.field(static=True, default=1e-11)
+    newton_iterations: int = eqx.field(static=True, default=12)
+    max_turn: float = eqx.field(static=True, default=0.2)
+    event_tol: float = eqx.field(static=True, default=1e-12)
+
+    def __check_init__(self):
+        if self.steps is not None and not (isinstance(self.steps, int) and self.steps >= 4):
+            raise ValueError(f"config.steps must be None or an integer >= 4, got {self.steps!r}")
+        if not 0 < self.min_step <= self.initial_step <= self.max_step:
+            raise ValueError("config: need 0 < min_step <= initial_step <= max_step, got "
+                             f"{self.min_step!r}, {self.initial_step!r}, {self.max_step!r}")
+        if not (isinstance(self.max_points, int) and self.max_points >= 2):
+            raise ValueError(f"config.max_points must be an integer >= 2, got "
+                             f"{self.max_points!r}")
+
+
+class Event(eqx.Module):
+    """One located event of a branch.
+
+    **Fields:** `kind` (static: `"fold"` or `"symmetry_breaking"`); `turning` (static, folds:
+    `"max"` where the parameter is largest, so a quasi-static sweep up jumps there, `"min"`
+    where a sweep down does; `""` otherwise); `jump` (static, folds: `"up"` or `"down"`, the
+    amplitude's jump of the sweep that leaves the branch there; `""` where no stable orbit of
+    the branch is there to land on); `parameter`, `amplitude` (wing amplitude, rad), `gain`
+    (series; NaN for parallel), `arclength`; `eigenvalue`: the half map's eigenvalue nearest
+    +1 (fold) or -1 (symmetry breaking) there.
+    """
+
+    parameter: jnp.ndarray
+    amplitude: jnp.ndarray
+    gain: jnp.ndarray
+    arclength: jnp.ndarray
+    eigenvalue: jnp.ndarray
+    kind: str = eqx.field(static=True)
+    turning: str = eqx.field(static=True, default="")
+    jump: str = eqx.field(static=True, default="")
+
+
+class Branch(eqx.Module):
+    """A branch of periodic orbits, as returned by `response_curve` (arrays along the
+    arclength, model units; see `Branch.to_dataset` for units and descriptions).
+
+    **Fields:** `parameter` (the continuation parameter's name, static), `arclength`,
+    `value` (the parameter), `wing_amplitude`, `phase`, `gain` (NaN for parallel),
+    `efficiency`, `work_aero`, `work_structural`, `work_motor_net`, `work_motor_positive`,
+    `half_map_eigenvalues` (complex, `(n, 2)`: eigenvalues of `DH`, `H = -Phi` the symmetric
+    half map, with their signs), `floquet_multipliers` (complex, `(n, 2)`: their squares),
+    `stable` (both inside the unit circle), `error_estimate`, `accurate` (the engine's rule of
+    docs/model.md §5.10 accepts the point), `residual` (shooting residual), `phase_start`,
+    `angle_start` (the orbit's reversal, canonical); `steps` (the resolution, static);
+    `complete` (the branch reached the span's end); `events` (a tuple of `Event`s, in
+    arclength order).
+    """
+
+    parameter: str = eqx.field(static=True)
+    arclength: Float[Array, " n"]
+    value: Float[Array, " n"]
+    wing_amplitude: Float[Array, " n"]
+    phase: Float[Array, " n"]
+    gain: Float[Array, " n"]
+    efficiency: Float[Array, " n"]
+    work_aero: Float[Array, " n"]
+    work_structural: Float[Array, " n"]
+    work_motor_net: Float[Array, " n"]
+    work_motor_positive: Float[Array, " n"]
+    half_map_eigenvalues: Array
+    floquet_multipliers: Array
+    stable: Bool[Array, " n"]
+    error_estimate: Float[Array, " n"]
+    accurate: Bool[Array, " n"]
+    residual: Float[Array, " n"]
+    phase_start: Float[Array, " n"]
+    angle_start: Float[Array, " n"]
+    steps: int = eqx.field(static=True)
+    complete: bool = eqx.field(static=True)
+    events: tuple = ()
+
+    @property
+    def folds(self):
+        """The folds, in arclength order."""
+        return tuple(e for e in self.events if e.kind == "fold")
+
+    @property
+    def jump_up(self):
+        """The parameter of the fold a quasi-static sweep jumps UP in amplitude at (NaN if
+        none)."""
+        return _jump(self, "up")
+
+    @property
+    def jump_down(self):
+        """The parameter of the fold a quasi-static sweep jumps DOWN in amplitude at (NaN if
+        none)."""
+        return _jump(self, "down")
+
+    @property
+    def hysteresis_width(self):
+        """`|jump_down - jump_up|`: the parameter range with two stable orbits (NaN if the
+        branch does not fold)."""
+        return float(abs(self.jump_down - self.jump_up))
+
+    def to_dataset(self, attrs=None):
+        """The branch as an `xarray.Dataset` along an `arclength` dimension (complex
+        eigenvalues as real and imaginary parts along an `eigenvalue` dimension), with the
+        events as attributes."""
+        import xarray as xr
+
+        units = _UNITS | {"value": _PARAMETER_UNITS.get(self.parameter, "")}
+        data = {}
+        for name in _ARRAYS:
+            arr = np.asarray(getattr(self, name))
+            data[name] = (("arclength",), arr, {"units": units[name],
+                                                 "description": _DESCRIPTIONS[name]})
+        for name in ("half_map_eigenvalues", "floquet_multipliers"):
+            arr = np.asarray(getattr(self, name))
+            for part, fn in (("real", np.real), ("imag", np.imag)):
+                data[f"{name}_{part}"] = (("arclength", "eigenvalue"), fn(arr),
+                                          {"units": "1", "description":
+                                           f"{_DESCRIPTIONS[name]} ({part} part)"})
+        ds = xr.Dataset(data, coords={"arclength": np.asarray(self.arclength)})
+        ds = ds.rename({"value": self.parameter})
+        ds.attrs.update(dict(parameter=self.parameter, steps=int(self.steps),
+                             complete=int(self.complete)))
+        for key, e in (("fold", self.folds), ("symmetry_breaking", [
+                e for e in self.events if e.kind == "symmetry_breaking"])):
+            ds.attrs[f"{key}_{self.parameter}"] = np.asarray([float(x.parameter) for x in e])
+            ds.attrs[f"{key}_gain"] = np.asarray([float(x.gain) for x in e])
+            if key == "fold":
+                ds.attrs["fold_jump"] = ",".join(x.jump for x in e)
+                ds.attrs["fold_turning"] = ",".join(x.turning for x in e)
+        ds.attrs.update(jump_up=self.jump_up, jump_down=self.jump_down,
+                        hysteresis_width=self.hysteresis_width)
+        ds.attrs.update(attrs or {})
+        return ds
+
+
+_ARRAYS = ("value", "wing_amplitude", "phase", "gain", "efficiency", "work_aero",
+           "work_structural", "work_motor_net", "work_motor_positive", "stable",
+           "error_estimate", "accurate", "residual", "phase_start", "angle_start")
+_UNITS = dict(wing_amplitude="rad", phase="rad", gain="1", efficiency="1", work_aero="J",
+              work_structural="J", work_motor_net="J", work_motor_positive="J", stable="1",
+              error_estimate="1", accurate="1", residual="1", phase_start="rad",
+              angle_start="1")
+_DESCRIPTIONS = dict(
+    value="continuation parameter", wing_amplitude="first-harmonic wing amplitude th0",
+    phase="phase of the wing relative to the drive", gain="kinematic gain th0 / ph0",
+    efficiency="dynamic efficiency W_aero / W_motor+", work_aero="aerodynamic work per period",
+    work_structural="structural work per period", work_motor_net="net motor work per period",
+    work_motor_positive="rectified positive motor work per period",
+    stable="both half-map eigenvalues inside the unit circle",
+    error_estimate="estimated relative error of the observables (docs/model.md §5.10)",
+    accurate="the per-point resolution rule accepts the point at the branch's resolution",
+    residual="shooting residual (canonical units)",
+    phase_start="drive phase of the velocity reversal starting the half period",
+    angle_start="wing angle at that reversal (canonical units)",
+    half_map_eigenvalues="eigenvalues of the symmetric half map's Jacobian, with their signs",
+    floquet_multipliers="Floquet multipliers (squares of the half-map eigenvalues)")
+_PARAMETER_UNITS = dict(frequency="Hz", motor_amplitude="rad", torque_amplitude="N m",
+                        cubic_stiffness="N m/rad^3", stiffness="N m/rad", inertia="kg m^2",
+                        drag="N m s^2", loss="1", friction="N m")
+
+
+def _jump(branch, direction):
+    found = [float(e.parameter) for e in branch.folds if e.jump == direction]
+    return found[0] if len(found) == 1 else float("nan")
+
+
+# ---------------------------------------------------------------------------------------------
+# The continuation proper: one jitted loop over the points of a branch.
+
+
+class _Problem(eqx.Module):
+    """The model with its parameter as an unknown: `lambda = origin + scale u`."""
+
+    model: object
+    origin: jnp.ndarray
+    scale: jnp.ndarray
+    name: str = eqx.field(static=True)
+    steps: int = eqx.field(static=True)
+
+    def at(self, u):
+        value = self.origin + self.scale * u
+        return eqx.tree_at(lambda m: getattr(m, self.name), self.model, value)
+
+    def oscillator(self, u):
+        return self.at(u).canonical()
+
+    def residual(self, y):
+        return residual(self.oscillator(y[2]), y[:2], self.steps, False)
+
+    def jacobian(self, y):
+        """`(r, [dr/dx | dr/du])` at `y`, from the engine's exact Jacobians."""
+        osc, dosc = jax.jvp(self.oscillator, (y[2],), (jnp.ones_like(y[2]),))
+        jac, columns = residual_jacobians(osc, y[:2], self.steps, False, present_fields(osc))
+        du = sum((c * getattr(dosc, f) for f, c in columns.items()), jnp.zeros(2))
+        return self.residual(y), jnp.concatenate([jac, du[:, None]], axis=1)
+
+
+def _tangent(a, previous):
+    """The unit null vector of the 2 x 3 matrix `a` (the cross product of its rows), oriented
+    along `previous`."""
+    t = jnp.cross(a[0], a[1])
+    t = t / jnp.linalg.norm(t)
+    return jnp.where(jnp.dot(t, previous) < 0, -t, t)
+
+
+class _Corrected(eqx.Module):
+    y: jnp.ndarray
+    tangent: jnp.ndarray
+    residual: jnp.ndarray
+    iterations: jnp.ndarray
+    ok: jnp.ndarray
+
+
+def _correct(problem, config, y_pred, row, target, t_prev):
+    """Newton on `(r(y), row . y - target)` from `y_pred`; the tangent at the root."""
+
+    def cond(c):
+        return (c[2] < config.newton_iterations) & ~c[3] & jnp.all(jnp.isfinite(c[0]))
+
+    def body(c):
+        y, _, k, _ = c
+        r, a = problem.jacobian(y)
+        f = jnp.concatenate([r, (jnp.dot(row, y) - target)[None]])
+        m = jnp.concatenate([a, row[None]], axis=0)
+        dy = -jnp.linalg.solve(m, f)
+        done = jnp.all(jnp.abs(dy) <= config.newton_tol * (1 + jnp.abs(y)))
+        return y + dy, r, k + 1, done
+
+    y, _, k, done = jax.lax.while_loop(
+        cond, body, (y_pred, jnp.full(2, jnp.inf), jnp.zeros((), jnp.int32),
+                     jnp.zeros((), bool)))
+    r, a = problem.jacobian(y)
+    t = _tangent(a, t_prev)
+    res = jnp.max(jnp.abs(r))
+    ok = done & jnp.all(jnp.isfinite(y)) & (res <= 1e-9)
+    return _Corrected(y=y, tangent=t, residual=res, iterations=k, ok=ok)
+
+
+class _LoopState(eqx.Module):
+    ys: jnp.ndarray
+    ts: jnp.ndarray
+    ss: jnp.ndarray
+    res: jnp.ndarray
+    n: jnp.ndarray
+    ds: jnp.ndarray
+    done: jnp.ndarray
+    failed: jnp.ndarray
+
+
+def _continue(problem, config, y0, t0):
+    """The branch from `(y0, t0)` until `u` leaves `[0, 1]` (the last point put on the end),
+    `max_points` or a step below `min_step`."""
+    cap = config.max_points
+    unit = jnp.eye(3)[2]
+    init = _LoopState(
+        ys=jnp.zeros((cap, 3)).at[0].set(y0), ts=jnp.zeros((cap, 3)).at[0].set(t0),
+        ss=jnp.zeros(cap), res=jnp.zeros(cap), n=jnp.ones((), jnp.int32),
+        ds=jnp.asarray(config.initial_step, float), done=jnp.zeros((), bool),
+        failed=jnp.zeros((), bool))
+    cos_turn = float(np.cos(config.max_turn))
+
+    def cond(s):
+        return ~s.done & ~s.failed & (s.n < cap)
+
+    def body(s):
+        y, t = s.ys[s.n - 1], s.ts[s.n - 1]
+        pred = y + s.ds * t
+        c = _correct(problem, config, pred, t, jnp.dot(t, pred), t)
+        ok = c.ok & (jnp.dot(c.tangent, t) >= cos_turn)
+        out = (c.y[2] > 1) | (c.y[2] < 0)
+        # Past an end of the span: the point is put on the end instead (`u` fixed).
+        end = jnp.where(c.y[2] > 1, 1.0, 0.0)
+        frac = (end - y[2]) / jnp.where(c.y[2] == y[2], 1.0, c.y[2] - y[2])
+        new = jax.lax.cond(ok & out, lambda: _correct(
+            problem, config, y + frac * (c.y - y), unit, end, t), lambda: c)
+        accept = ok & new.ok
+        arclength = s.ss[s.n - 1] + jnp.linalg.norm(new.y - y)
+        grow = jnp.where(c.iterations <= 3, 1.5, jnp.where(c.iterations <= 5, 1.0, 0.7))
+        ds = jnp.where(accept, jnp.minimum(s.ds * grow, config.max_step), 0.5 * s.ds)
+        k = s.n
+        return _LoopState(
+            ys=jnp.where(accept, s.ys.at[k].set(new.y), s.ys),
+            ts=jnp.where(accept, s.ts.at[k].set(new.tangent), s.ts),
+            ss=jnp.where(accept, s.ss.at[k].set(arclength), s.ss),
+            res=jnp.where(accept, s.res.at[k].set(new.residual), s.res),
+            n=jnp.where(accept, s.n + 1, s.n), ds=ds, done=accept & out,
+            failed=~accept & (ds < config.min_step))
+
+    return jax.lax.while_loop(cond, body, init)
+
+
+@eqx.filter_jit
+def _branch(problem, config, y0, t0):
+    return _continue(problem, config, y0, t0)
+
+
+@eqx.filter_jit
+def _start(problem, solver):
+    """The first point: the engine's steady state at `u = 0`, and its tangent towards `u > 0`."""
+    ss = solve_canonical(problem.oscillator(jnp.zeros(())), solver)
+    y = jnp.stack([ss.phase_start, ss.angle_start, jnp.zeros(())])
+    r, a = problem.jacobian(y)
+    t = _tangent(a, jnp.eye(3)[2])
+    return y, t, ss.status == Status.converged
+
+
+@eqx.filter_jit
+def _observe(problem, ys):
+    """Observables, half-map eigenvalues and error estimates of the points `ys`."""
+
+    def one(y):
+        model = problem.at(y[2])
+        osc = model.canonical()
+        ss = SteadyState(oscillator=osc, phase_start=y[0], angle_start=y[1],
+                         status=Status.converged, residual=jnp.zeros(()),
+                         iterations=jnp.zeros((), jnp.int32))
+        obs = period_observables(ss, problem.steps)
+        scale, work = model.angle_scale(), model.work_scale()
+        eig = _half_map_eigenvalues(obs.half_jacobian)
+        amplitude = obs.amplitude
+        step = np.pi / problem.steps
+        rate_ok = step * _fastest_rate(osc, amplitude) <= _STEP_RATE
+        est = obs.error_estimate
+        return dict(
+            wing_amplitude=scale * amplitude, phase=obs.phase,
+            gain=amplitude / osc.drive if model.series else jnp.full_like(amplitude, jnp.nan),
+            efficiency=obs.efficiency, work_aero=work * obs.work_aero,
+            work_structural=work * obs.work_structural,
+            work_motor_net=work * obs.work_motor_net,
+            work_motor_positive=work * obs.work_motor_positive,
+            half_map_eigenvalues=eig, error_estimate=est, rate_ok=rate_ok,
+            value=problem.origin + problem.scale * y[2])
+
+    return jax.vmap(one)(ys)
+
+
+def _observe_padded(problem, ys):
+    """`_observe` on `ys` padded to a power of two (at least 8) rows: few compiled shapes."""
+    n = ys.shape[0]
+    size = max(8, 1 << (n - 1).bit_length())
+    padded = jnp.concatenate([ys, jnp.broadcast_to(ys[:1], (size - n, 3))])
+    return jax.tree.map(lambda a: a[:n], _observe(problem, padded))
+
+
+def _half_map_eigenvalues(jac):
+    """The eigenvalues of `DH = -J` (complex pair), `J` the half-period Jacobian."""
+    m = -jac
+    tr = m[0, 0] + m[1, 1]
+    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    root = jnp.sqrt(jax.lax.complex(tr**2 - 4 * det, jnp.zeros_like(tr)))
+    trc = jax.lax.complex(tr, jnp.zeros_like(tr))
+    return jnp.stack([0.5 * (trc + root), 0.5 * (trc - root)])
+
+
+# ---------------------------------------------------------------------------------------------
+# Events: regula falsi (Illinois) along the arclength from the point before the event.
+
+
+def _event_value(problem, kind, c):
+    """The function whose sign change marks the event at a corrected point `c`."""
+    if kind == "fold":
+        return c.tangent[2]
+    osc = problem.oscillator(c.y[2])
+    jac = half_period_jacobian(osc, c.y[0], c.y[1], problem.steps)
+    # det(I + DH) = det(I - J): zero where an eigenvalue of DH is -1.
+    return (1 - jac[0, 0]) * (1 - jac[1, 1]) - jac[0, 1] * jac[1, 0]
+
+
+@eqx.filter_jit
+def _locate(problem, config, kind, y, t, h, g0, g1):
+    """The arclength `s` in `(0, h)` from `(y, t)` where `_event_value` is zero (it is `g0` at
+    0 and `g1` at `h`), by the Illinois variant of regula falsi; the corrected point there."""
+
+    def at(s):
+        pred = y + s * t
+        return _correct(problem, config, pred, t, jnp.dot(t, pred), t)
+
+    def cond(c):
+        a, b, ga, gb, k, _, _ = c
+        return (jnp.abs(b - a) > config.event_tol) & (k < 200)
+
+    def body(c):
+        a, b, ga, gb, k, side, _ = c
+        s = (a * gb - b * ga) / (gb - ga)
+        s = jnp.clip(s, a, b)
+        gs = _event_value(problem, kind, at(s))
+        left = jnp.sign(gs) == jnp.sign(ga)
+        # Illinois: halve the value kept twice on the same side.
+        a2, ga2 = jnp.where(left, s, a), jnp.where(left, gs, jnp.where(side == 1, 0.5 * ga, ga))
+        b2, gb2 = jnp.where(left, b, s), jnp.where(left, jnp.where(side == -1, 0.5 * gb, gb), gs)
+        done = gs == 0
+        a2, b2 = jnp.where(done, s, a2), jnp.where(done, s, b2)
+        return a2, b2, ga2, gb2, k + 1, jnp.where(left, -1, 1).astype(jnp.int32), s
+
+    zero = jnp.zeros(())
+    a, b, _, _, _, _, s = jax.lax.while_loop(
+        cond, body, (zero, jnp.asarray(h, float), g0, g1, jnp.zeros((), jnp.int32),
+                     jnp.zeros((), jnp.int32), zero))
+    s = 0.5 * (a + b)
+    return s, at(s)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def response_curve(model, parameter="frequency", span=None, *, solver=SolverConfig(),
+                   config=ContinuationConfig()):
+    """The branch of periodic orbits of `model` as `parameter` runs over `span`, through its
+    folds, the unstable orbits included (pseudo-arclength continuation, module docstring;
+    docs/model.md §5.12).
+
+    **Arguments:**
+
+    - `model`: a `SeriesSpringWing` or `ParallelSpringWing` of scalars (its own value of
+      `parameter` is ignored).
+    - `parameter`: the name of one of its fields (`"frequency"`, `"motor_amplitude"` in rad,
+      `"torque_amplitude"`, `"cubic_stiffness"`, ...).
+    - `span`: `(start, end)` in the model's units; the branch starts at the engine's steady
+      state at `start` (where the response must be single-valued or the start's orbit is the
+      one followed) and ends where it leaves the span.
+    - `solver`: the engine's settings (the floor resolution, the accuracy of the per-point
+      rule).
+    - `config`: a `ContinuationConfig`.
+
+    **Returns:** a `Branch`, with its events located. Raises `ValueError` for a bad
+    parameter or span, or when the start does not converge.
+    """
+    if not isinstance(model, (SeriesSpringWing, ParallelSpringWing)):
+        raise TypeError(f"response_curve: model must be a SeriesSpringWing or "
+                        f"ParallelSpringWing, got {type(model).__name__}")
+    require_point(model)
+    names = [f.name for f in dataclasses.fields(model)]
+    if parameter not in names:
+        raise ValueError(f"parameter: {parameter!r} is not a field of {type(model).__name__} "
+                         f"(one of {', '.join(names)})")
+    if getattr(model, parameter) is None:
+        raise ValueError(f"parameter: {parameter} is absent from the model (give it a value)")
+    if span is None or len(span) != 2 or not all(np.isfinite(span)) or span[0] == span[1]:
+        raise ValueError(f"span: expected two different finite numbers, got {span!r}")
+    model = jax.tree.map(lambda x: jnp.asarray(x, float), model)
+    origin, end = float(span[0]), float(span[1])
+    scale = end - origin
+
+    def run(steps):
+        problem = _Problem(model, jnp.asarray(origin), jnp.asarray(scale), parameter, steps)
+        y0, t0, ok = _start(problem, solver)
+        if not bool(ok):
+            raise ValueError(f"span: the steady state at {parameter} = {origin:g} did not "
+                             f"converge; start the branch elsewhere")
+        state = _branch(problem, config, y0, t0)
+        return problem, state
+
+    steps = config.steps if config.steps is not None else solver.steps
+    problem, state = run(steps)
+    n = int(state.n)
+    obs = _observe_padded(problem, state.ys[:n])
+    if config.steps is None:
+        est = np.asarray(obs["error_estimate"])
+        fine = np.all(np.asarray(obs["rate_ok"]) & (est <= solver.accuracy))
+        if not fine:
+            ratio = np.where(np.isfinite(est), est / solver.accuracy, 1.0)
+            need = max(2.0, float(np.max(2 * np.maximum(ratio, 1.0) ** (1 / 6))))
+            amplitude = np.asarray(obs["wing_amplitude"]) / np.asarray(
+                jax.vmap(lambda y: problem.at(y[2]).angle_scale())(state.ys[:n]))
+            rates = np.asarray(jax.vmap(lambda y, a: _fastest_rate(
+                problem.oscillator(y[2]), a))(state.ys[:n], jnp.asarray(amplitude)))
+            need = max(need, float(np.max(1.25 * (np.pi / steps) * rates / _STEP_RATE)))
+            substeps = min(2 ** int(np.ceil(np.log2(need))), solver.max_substeps)
+            steps = steps * substeps
+            problem, state = run(steps)
+            n = int(state.n)
+            obs = _observe_padded(problem, state.ys[:n])
+    ys = state.ys[:n]
+    eig = obs["half_map_eigenvalues"]
+    stable = np.max(np.abs(np.asarray(eig)), axis=1) < 1
+    est = np.asarray(obs["error_estimate"])
+    branch = Branch(
+        parameter=parameter, arclength=state.ss[:n], value=obs["value"],
+        wing_amplitude=obs["wing_amplitude"], phase=obs["phase"], gain=obs["gain"],
+        efficiency=obs["efficiency"], work_aero=obs["work_aero"],
+        work_structural=obs["work_structural"], work_motor_net=obs["work_motor_net"],
+        work_motor_positive=obs["work_motor_positive"], half_map_eigenvalues=eig,
+        floquet_multipliers=eig**2, stable=jnp.asarray(stable),
+        error_estimate=obs["error_estimate"],
+        accurate=jnp.asarray(np.asarray(obs["rate_ok"]) & (est <= solver.accuracy)),
+        residual=state.res[:n], phase_start=ys[:, 0], angle_start=ys[:, 1], steps=steps,
+        complete=bool(state.done))
+    return dataclasses.replace(branch, events=_events(problem, config, state, branch))
+
+
+def _events(problem, config, state, branch):
+    n = int(state.n)
+    ys, ts, ss = np.asarray(state.ys[:n]), np.asarray(state.ts[:n]), np.asarray(state.ss[:n])
+    eig = np.asarray(branch.half_map_eigenvalues)
+    found = []
+    g_fold = ts[:, 2]
+    jac_sym = np.prod(1 + eig, axis=1).real  # det(I + DH)
+    for kind, g in (("fold", g_fold), ("symmetry_breaking", jac_sym)):
+        for i in np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]:
+            # The step from point i to i + 1 along its tangent: its length on the tangent.
+            h = float(np.dot(ys[i + 1] - ys[i], ts[i]))
+            s, c = _locate(problem, config, kind, jnp.asarray(ys[i]), jnp.asarray(ts[i]),
+                           h, jnp.asarray(g[i]), jnp.asarray(g[i + 1]))
+            found.append(_event(problem, kind, branch, i, float(ss[i]) + float(s), c))
+    found.sort(key=lambda e: float(e.arclength))
+    return tuple(found)
+
+
+def _event(problem, kind, branch, i, arclength, c):
+    obs = _observe_padded(problem, c.y[None])
+    eig = np.asarray(obs["half_map_eigenvalues"][0])
+    target = 1.0 if kind == "fold" else -1.0
+    nearest = eig[np.argmin(np.abs(eig - target))]
+    value = float(obs["value"][0])
+    turning = jump = ""
+    if kind == "fold":
+        # The parameter is a maximum along the branch where it grew before the fold.
+        grew = float(branch.value[i]) < value
+        turning = "max" if grew else "min"
+        jump = _landing(branch, i, value, float(obs["wing_amplitude"][0]))
+    return Event(parameter=jnp.asarray(value), amplitude=obs["wing_amplitude"][0],
+                 gain=obs["gain"][0], arclength=jnp.asarray(arclength),
+                 eigenvalue=jnp.asarray(nearest), kind=kind, turning=turning, jump=jump)
+
+
+def _landing(branch, i, value, amplitude):
+    """`"up"` or `"down"`: where a quasi-static sweep that reaches the fold (at parameter
+    `value`, between points `i` and `i + 1`) lands, the stable orbit of another segment of the
+    branch at that parameter; `""` if there is none."""
+    v = np.asarray(branch.value)
+    a = np.asarray(branch.wing_amplitude)
+    stable = np.asarray(branch.stable)
+    candidates = []
+    for k in range(len(v) - 1):
+        if k in (i - 1, i, i + 1) or not (stable[k] and stable[k + 1]):
+            continue
+        lo, hi = sorted((v[k], v[k + 1]))
+        if lo <= value <= hi and hi > lo:
+            w = (value - v[k]) / (v[k + 1] - v[k])
+            candidates.append(a[k] + w * (a[k + 1] - a[k]))
+    if not candidates:
+        return ""
+    landing = min(candidates, key=lambda x: abs(x - amplitude))
+    return "up" if landing > amplitude else "down"
