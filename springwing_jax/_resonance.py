@@ -67,9 +67,28 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
     - `scan_points`, `span`: the bracketing scan, `scan_points` frequencies geometrically spaced
       over `span` times the natural frequency.
 
-    **Returns:** a `Resonance`.
+    **Returns:** a `Resonance`; for a system with a `cubic_stiffness` (other than a concrete
+    zero), a `continuation.BranchResonance` from its frequency-response branch instead (the
+    peak of the stable orbits, the jump frequencies and the hysteresis width; docs/model.md
+    §4.4), which needs concrete values (not under `jit` or `vmap`).
     """
+    if _folds_possible(system):
+        from .continuation import branch_resonance
+
+        return branch_resonance(system, config, span=span)[0]
     return resonance_and_gains(system, config, scan_points=scan_points, span=span)[0]
+
+
+def _folds_possible(system):
+    """Whether `system` has a cubic spring (a traced one is refused: the branch is Python)."""
+    k3 = getattr(system, "cubic_stiffness", None)
+    if k3 is None:
+        return False
+    if isinstance(k3, jax.core.Tracer):
+        raise ValueError("cubic_stiffness: the resonance of a cubic spring follows its "
+                         "response branch (springwing_jax.continuation), which needs concrete "
+                         "values: call resonance outside jit and vmap")
+    return bool(np.asarray(k3) != 0)
 
 
 def resonance_and_gains(system, config=SolverConfig(), frequencies=(), *, scan_points=48,

@@ -42,10 +42,11 @@ import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from ._floquet import half_period_jacobian
+from ._observable import observable
 from ._observables import period_observables
 from ._point import _STEP_RATE, _fastest_rate
 from ._residual import present_fields, residual, residual_jacobians
-from ._steady import SolverConfig, Status, SteadyState, solve_canonical
+from ._steady import SolverConfig, Status, SteadyState, harmonic_balance_start
 from .models import ParallelSpringWing, SeriesSpringWing
 from .models._base import require_point
 
@@ -124,8 +125,8 @@ class Branch(eqx.Module):
     `stable` (both inside the unit circle), `error_estimate`, `accurate` (the engine's rule of
     docs/model.md §5.10 accepts the point), `residual` (shooting residual), `phase_start`,
     `angle_start` (the orbit's reversal, canonical); `steps` (the resolution, static);
-    `complete` (the branch reached the span's end); `events` (a tuple of `Event`s, in
-    arclength order).
+    `span` (static: the parameter's span); `complete` (the branch reached the span's end);
+    `events` (a tuple of `Event`s, in arclength order).
     """
 
     parameter: str = eqx.field(static=True)
@@ -148,6 +149,7 @@ class Branch(eqx.Module):
     phase_start: Float[Array, " n"]
     angle_start: Float[Array, " n"]
     steps: int = eqx.field(static=True)
+    span: tuple = eqx.field(static=True)
     complete: bool = eqx.field(static=True)
     events: tuple = ()
 
@@ -312,72 +314,79 @@ def _correct(problem, config, y_pred, row, target, t_prev):
     return _Corrected(y=y, tangent=t, residual=res, iterations=k, ok=ok)
 
 
-class _LoopState(eqx.Module):
-    ys: jnp.ndarray
-    ts: jnp.ndarray
-    ss: jnp.ndarray
-    res: jnp.ndarray
-    n: jnp.ndarray
-    ds: jnp.ndarray
-    done: jnp.ndarray
-    failed: jnp.ndarray
+_corrected = eqx.filter_jit(_correct)
+"""`_correct`, compiled once per problem structure and resolution: every point of a branch,
+its start, its end and its events are solved by this one program."""
 
 
-def _continue(problem, config, y0, t0):
-    """The branch from `(y0, t0)` until `u` leaves `[0, 1]` (the last point put on the end),
-    `max_points` or a step below `min_step`."""
-    cap = config.max_points
+class _Raw(eqx.Module):
+    """The points of a branch as continued: unknowns, tangents, arclength, residuals, the
+    steps taken to each (along the previous tangent), and whether it reached the span's end."""
+
+    ys: np.ndarray
+    ts: np.ndarray
+    ss: np.ndarray
+    res: np.ndarray
+    hs: np.ndarray
+    done: bool
+
+
+@eqx.filter_jit
+def _harmonic_start(problem):
+    return harmonic_balance_start(problem.oscillator(jnp.zeros(())), False)
+
+
+def _start(problem, config):
+    """The first point: Newton at `u = 0` from the harmonic-balance start (`_steady.py`), and
+    its tangent towards `u > 0`."""
+    x0 = _harmonic_start(problem)
     unit = jnp.eye(3)[2]
-    init = _LoopState(
-        ys=jnp.zeros((cap, 3)).at[0].set(y0), ts=jnp.zeros((cap, 3)).at[0].set(t0),
-        ss=jnp.zeros(cap), res=jnp.zeros(cap), n=jnp.ones((), jnp.int32),
-        ds=jnp.asarray(config.initial_step, float), done=jnp.zeros((), bool),
-        failed=jnp.zeros((), bool))
+    c = _corrected(problem, config, jnp.concatenate([x0, jnp.zeros(1)]), unit,
+                   jnp.zeros(()), unit)
+    return c
+
+
+def _continue(problem, config, c0):
+    """The branch from the corrected start `c0` until `u` leaves `[0, 1]` (the last point put
+    on the end), `max_points`, or a step below `min_step`."""
+    unit = jnp.eye(3)[2]
+    ys, ts = [np.asarray(c0.y)], [np.asarray(c0.tangent)]
+    ss, res, hs = [0.0], [float(c0.residual)], [0.0]
+    ds = config.initial_step
     cos_turn = float(np.cos(config.max_turn))
-
-    def cond(s):
-        return ~s.done & ~s.failed & (s.n < cap)
-
-    def body(s):
-        y, t = s.ys[s.n - 1], s.ts[s.n - 1]
-        pred = y + s.ds * t
-        c = _correct(problem, config, pred, t, jnp.dot(t, pred), t)
-        ok = c.ok & (jnp.dot(c.tangent, t) >= cos_turn)
-        out = (c.y[2] > 1) | (c.y[2] < 0)
-        # Past an end of the span: the point is put on the end instead (`u` fixed).
-        end = jnp.where(c.y[2] > 1, 1.0, 0.0)
-        frac = (end - y[2]) / jnp.where(c.y[2] == y[2], 1.0, c.y[2] - y[2])
-        new = jax.lax.cond(ok & out, lambda: _correct(
-            problem, config, y + frac * (c.y - y), unit, end, t), lambda: c)
-        accept = ok & new.ok
-        arclength = s.ss[s.n - 1] + jnp.linalg.norm(new.y - y)
-        grow = jnp.where(c.iterations <= 3, 1.5, jnp.where(c.iterations <= 5, 1.0, 0.7))
-        ds = jnp.where(accept, jnp.minimum(s.ds * grow, config.max_step), 0.5 * s.ds)
-        k = s.n
-        return _LoopState(
-            ys=jnp.where(accept, s.ys.at[k].set(new.y), s.ys),
-            ts=jnp.where(accept, s.ts.at[k].set(new.tangent), s.ts),
-            ss=jnp.where(accept, s.ss.at[k].set(arclength), s.ss),
-            res=jnp.where(accept, s.res.at[k].set(new.residual), s.res),
-            n=jnp.where(accept, s.n + 1, s.n), ds=ds, done=accept & out,
-            failed=~accept & (ds < config.min_step))
-
-    return jax.lax.while_loop(cond, body, init)
-
-
-@eqx.filter_jit
-def _branch(problem, config, y0, t0):
-    return _continue(problem, config, y0, t0)
-
-
-@eqx.filter_jit
-def _start(problem, solver):
-    """The first point: the engine's steady state at `u = 0`, and its tangent towards `u > 0`."""
-    ss = solve_canonical(problem.oscillator(jnp.zeros(())), solver)
-    y = jnp.stack([ss.phase_start, ss.angle_start, jnp.zeros(())])
-    r, a = problem.jacobian(y)
-    t = _tangent(a, jnp.eye(3)[2])
-    return y, t, ss.status == Status.converged
+    done = False
+    while len(ys) < config.max_points:
+        y, t = ys[-1], ts[-1]
+        pred = y + ds * t
+        c = _corrected(problem, config, jnp.asarray(pred), jnp.asarray(t),
+                       jnp.asarray(np.dot(t, pred)), jnp.asarray(t))
+        ok = bool(c.ok) and float(np.dot(np.asarray(c.tangent), t)) >= cos_turn
+        u = float(c.y[2])
+        if ok and not 0 <= u <= 1:
+            # Past an end of the span: the point is put on the end instead (`u` fixed).
+            end = 1.0 if u > 1 else 0.0
+            frac = (end - y[2]) / (u - y[2])
+            c = _corrected(problem, config, jnp.asarray(y + frac * (np.asarray(c.y) - y)),
+                           unit, jnp.asarray(end), jnp.asarray(t))
+            ok = bool(c.ok)
+            done = ok
+        if not ok:
+            ds *= 0.5
+            if ds < config.min_step:
+                break
+            continue
+        new = np.asarray(c.y)
+        hs.append(float(np.dot(new - y, t)))
+        ss.append(ss[-1] + float(np.linalg.norm(new - y)))
+        ys.append(new)
+        ts.append(np.asarray(c.tangent))
+        res.append(float(c.residual))
+        k = int(c.iterations)
+        ds = min(ds * (1.5 if k <= 3 else 1.0 if k <= 5 else 0.7), config.max_step)
+        if done:
+            break
+    return _Raw(ys=np.stack(ys), ts=np.stack(ts), ss=np.asarray(ss), res=np.asarray(res),
+                hs=np.asarray(hs), done=done)
 
 
 @eqx.filter_jit
@@ -395,7 +404,8 @@ def _observe(problem, ys):
         eig = _half_map_eigenvalues(obs.half_jacobian)
         amplitude = obs.amplitude
         step = np.pi / problem.steps
-        rate_ok = step * _fastest_rate(osc, amplitude) <= _STEP_RATE
+        rate = _fastest_rate(osc, amplitude)
+        rate_ok = step * rate <= _STEP_RATE
         est = obs.error_estimate
         return dict(
             wing_amplitude=scale * amplitude, phase=obs.phase,
@@ -404,7 +414,7 @@ def _observe(problem, ys):
             work_structural=work * obs.work_structural,
             work_motor_net=work * obs.work_motor_net,
             work_motor_positive=work * obs.work_motor_positive,
-            half_map_eigenvalues=eig, error_estimate=est, rate_ok=rate_ok,
+            half_map_eigenvalues=eig, error_estimate=est, rate_ok=rate_ok, rate=rate,
             value=problem.origin + problem.scale * y[2])
 
     return jax.vmap(one)(ys)
@@ -442,38 +452,43 @@ def _event_value(problem, kind, c):
     return (1 - jac[0, 0]) * (1 - jac[1, 1]) - jac[0, 1] * jac[1, 0]
 
 
-@eqx.filter_jit
+_symmetry_value = eqx.filter_jit(lambda problem, y: _event_value(
+    problem, "symmetry_breaking", _Corrected(y=y, tangent=y, residual=y[0], iterations=0,
+                                             ok=True)))
+
+
 def _locate(problem, config, kind, y, t, h, g0, g1):
-    """The arclength `s` in `(0, h)` from `(y, t)` where `_event_value` is zero (it is `g0` at
-    0 and `g1` at `h`), by the Illinois variant of regula falsi; the corrected point there."""
+    """The arclength `s` in `(0, h)` from `(y, t)` where the event's function is zero (it is
+    `g0` at 0 and `g1` at `h`), by the Illinois variant of regula falsi on the corrector; the
+    corrected point there."""
 
     def at(s):
         pred = y + s * t
-        return _correct(problem, config, pred, t, jnp.dot(t, pred), t)
+        c = _corrected(problem, config, jnp.asarray(pred), jnp.asarray(t),
+                       jnp.asarray(np.dot(t, pred)), jnp.asarray(t))
+        g = float(c.tangent[2]) if kind == "fold" else float(_symmetry_value(problem, c.y))
+        return c, g
 
-    def cond(c):
-        a, b, ga, gb, k, _, _ = c
-        return (jnp.abs(b - a) > config.event_tol) & (k < 200)
-
-    def body(c):
-        a, b, ga, gb, k, side, _ = c
-        s = (a * gb - b * ga) / (gb - ga)
-        s = jnp.clip(s, a, b)
-        gs = _event_value(problem, kind, at(s))
-        left = jnp.sign(gs) == jnp.sign(ga)
-        # Illinois: halve the value kept twice on the same side.
-        a2, ga2 = jnp.where(left, s, a), jnp.where(left, gs, jnp.where(side == 1, 0.5 * ga, ga))
-        b2, gb2 = jnp.where(left, b, s), jnp.where(left, jnp.where(side == -1, 0.5 * gb, gb), gs)
-        done = gs == 0
-        a2, b2 = jnp.where(done, s, a2), jnp.where(done, s, b2)
-        return a2, b2, ga2, gb2, k + 1, jnp.where(left, -1, 1).astype(jnp.int32), s
-
-    zero = jnp.zeros(())
-    a, b, _, _, _, _, s = jax.lax.while_loop(
-        cond, body, (zero, jnp.asarray(h, float), g0, g1, jnp.zeros((), jnp.int32),
-                     jnp.zeros((), jnp.int32), zero))
+    a, b, ga, gb, side = 0.0, float(h), float(g0), float(g1), 0
+    c = None
+    for _ in range(200):
+        if abs(b - a) <= config.event_tol:
+            break
+        s = min(max((a * gb - b * ga) / (gb - ga), a), b)
+        c, gs = at(s)
+        if gs == 0:
+            a = b = s
+            break
+        if np.sign(gs) == np.sign(ga):
+            a, ga = s, gs
+            gb = 0.5 * gb if side == -1 else gb  # Illinois: the end kept twice is halved
+            side = -1
+        else:
+            b, gb = s, gs
+            ga = 0.5 * ga if side == 1 else ga
+            side = 1
     s = 0.5 * (a + b)
-    return s, at(s)
+    return s, at(s)[0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -519,39 +534,44 @@ def response_curve(model, parameter="frequency", span=None, *, solver=SolverConf
 
     def run(steps):
         problem = _Problem(model, jnp.asarray(origin), jnp.asarray(scale), parameter, steps)
-        y0, t0, ok = _start(problem, solver)
-        if not bool(ok):
+        c0 = _start(problem, config)
+        if not bool(c0.ok):
             raise ValueError(f"span: the steady state at {parameter} = {origin:g} did not "
                              f"converge; start the branch elsewhere")
-        state = _branch(problem, config, y0, t0)
-        return problem, state
+        raw = _continue(problem, config, c0)
+        return problem, raw, _observe_padded(problem, jnp.asarray(raw.ys))
 
     steps = config.steps if config.steps is not None else solver.steps
-    problem, state = run(steps)
-    n = int(state.n)
-    obs = _observe_padded(problem, state.ys[:n])
+    problem, raw, obs = run(steps)
     if config.steps is None:
-        est = np.asarray(obs["error_estimate"])
-        fine = np.all(np.asarray(obs["rate_ok"]) & (est <= solver.accuracy))
-        if not fine:
-            ratio = np.where(np.isfinite(est), est / solver.accuracy, 1.0)
-            need = max(2.0, float(np.max(2 * np.maximum(ratio, 1.0) ** (1 / 6))))
-            amplitude = np.asarray(obs["wing_amplitude"]) / np.asarray(
-                jax.vmap(lambda y: problem.at(y[2]).angle_scale())(state.ys[:n]))
-            rates = np.asarray(jax.vmap(lambda y, a: _fastest_rate(
-                problem.oscillator(y[2]), a))(state.ys[:n], jnp.asarray(amplitude)))
-            need = max(need, float(np.max(1.25 * (np.pi / steps) * rates / _STEP_RATE)))
-            substeps = min(2 ** int(np.ceil(np.log2(need))), solver.max_substeps)
-            steps = steps * substeps
-            problem, state = run(steps)
-            n = int(state.n)
-            obs = _observe_padded(problem, state.ys[:n])
-    ys = state.ys[:n]
+        substeps = _substeps(problem, solver, raw, obs)
+        if substeps > 1:
+            problem, raw, obs = run(steps * substeps)
+    branch = _assemble(problem, obs, jnp.asarray(raw.ys), jnp.asarray(raw.ss),
+                       jnp.asarray(raw.res), solver, (origin, end), raw.done)
+    return dataclasses.replace(branch, events=_events(problem, config, raw, branch))
+
+
+def _substeps(problem, solver, raw, obs):
+    """The substeps (a power of two) the finest point of a branch at the floor asks for by the
+    engine's rule (`_point._substeps_needed`: its rate, and an error of order `h^6`, twice over);
+    1 where every point is accepted at the floor."""
+    est = np.asarray(obs["error_estimate"])
+    if np.all(np.asarray(obs["rate_ok"]) & (est <= solver.accuracy)):
+        return 1
+    ratio = np.where(np.isfinite(est), est / solver.accuracy, 1.0)
+    need = max(2.0, float(np.max(2 * np.maximum(ratio, 1.0) ** (1 / 6))))
+    need = max(need, float(np.max(np.asarray(obs["rate"]))) * 1.25 * (np.pi / problem.steps)
+               / _STEP_RATE)
+    return min(2 ** int(np.ceil(np.log2(need))), solver.max_substeps)
+
+
+def _assemble(problem, obs, ys, arclength, res, solver, span, complete):
     eig = obs["half_map_eigenvalues"]
     stable = np.max(np.abs(np.asarray(eig)), axis=1) < 1
     est = np.asarray(obs["error_estimate"])
-    branch = Branch(
-        parameter=parameter, arclength=state.ss[:n], value=obs["value"],
+    return Branch(
+        parameter=problem.name, arclength=arclength, value=obs["value"],
         wing_amplitude=obs["wing_amplitude"], phase=obs["phase"], gain=obs["gain"],
         efficiency=obs["efficiency"], work_aero=obs["work_aero"],
         work_structural=obs["work_structural"], work_motor_net=obs["work_motor_net"],
@@ -559,14 +579,58 @@ def response_curve(model, parameter="frequency", span=None, *, solver=SolverConf
         floquet_multipliers=eig**2, stable=jnp.asarray(stable),
         error_estimate=obs["error_estimate"],
         accurate=jnp.asarray(np.asarray(obs["rate_ok"]) & (est <= solver.accuracy)),
-        residual=state.res[:n], phase_start=ys[:, 0], angle_start=ys[:, 1], steps=steps,
-        complete=bool(state.done))
-    return dataclasses.replace(branch, events=_events(problem, config, state, branch))
+        residual=res, phase_start=ys[:, 0], angle_start=ys[:, 1], steps=problem.steps,
+        span=span, complete=complete)
 
 
-def _events(problem, config, state, branch):
-    n = int(state.n)
-    ys, ts, ss = np.asarray(state.ys[:n]), np.asarray(state.ts[:n]), np.asarray(state.ss[:n])
+def _fixed(problem, config, y, target):
+    """The orbit at `u = target` by Newton from `y` (the parameter fixed)."""
+    unit = jnp.eye(3)[2]
+    return _corrected(problem, config, jnp.asarray(y, float), unit,
+                      jnp.asarray(target, float), unit)
+
+
+def orbits_at(model, branch, value, *, solver=SolverConfig(), config=ContinuationConfig()):
+    """Every orbit of `branch` (of `model`, from `response_curve`) at the parameter `value`:
+    one per crossing of `value` by the branch, each solved there by Newton from the branch
+    (at the branch's resolution), in arclength order.
+
+    **Returns:** a `Branch` of those orbits (its `arclength` is the branch's at each, linearly
+    interpolated; no events). Empty where the branch does not reach `value`.
+    """
+    origin, end = branch.span
+    model = jax.tree.map(lambda x: jnp.asarray(x, float), model)
+    problem = _Problem(model, jnp.asarray(origin), jnp.asarray(end - origin), branch.parameter,
+                       branch.steps)
+    u = (float(value) - origin) / (end - origin)
+    v = np.asarray(branch.value)
+    ys = np.stack([np.asarray(branch.phase_start), np.asarray(branch.angle_start),
+                   (v - origin) / (end - origin)], axis=1)
+    found, arcs, res = [], [], []
+    for k in range(len(v) - 1):
+        lo, hi = sorted((v[k], v[k + 1]))
+        if not (lo <= value <= hi) or hi == lo or (k > 0 and v[k] == value):
+            continue
+        w = (value - v[k]) / (v[k + 1] - v[k])
+        c = _fixed(problem, config, jnp.asarray(ys[k] + w * (ys[k + 1] - ys[k])), u)
+        if bool(c.ok):
+            found.append(c.y)
+            res.append(c.residual)
+            s = np.asarray(branch.arclength)
+            arcs.append(s[k] + w * (s[k + 1] - s[k]))
+    if not found:
+        ys = jnp.zeros((0, 3))
+        return _assemble(problem, jax.tree.map(lambda a: a[:0], _observe_padded(
+            problem, jnp.zeros((1, 3)))), ys, jnp.zeros(0), jnp.zeros(0), solver, branch.span,
+                         True)
+    ys = jnp.stack(found)
+    obs = _observe_padded(problem, ys)
+    return _assemble(problem, obs, ys, jnp.asarray(arcs), jnp.stack(res), solver, branch.span,
+                     True)
+
+
+def _events(problem, config, raw, branch):
+    ys, ts, ss = raw.ys, raw.ts, raw.ss
     eig = np.asarray(branch.half_map_eigenvalues)
     found = []
     g_fold = ts[:, 2]
@@ -574,7 +638,7 @@ def _events(problem, config, state, branch):
     for kind, g in (("fold", g_fold), ("symmetry_breaking", jac_sym)):
         for i in np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)[0]:
             # The step from point i to i + 1 along its tangent: its length on the tangent.
-            h = float(np.dot(ys[i + 1] - ys[i], ts[i]))
+            h = float(raw.hs[i + 1])
             s, c = _locate(problem, config, kind, jnp.asarray(ys[i]), jnp.asarray(ts[i]),
                            h, jnp.asarray(g[i]), jnp.asarray(g[i + 1]))
             found.append(_event(problem, kind, branch, i, float(ss[i]) + float(s), c))
@@ -618,3 +682,139 @@ def _landing(branch, i, value, amplitude):
         return ""
     landing = min(candidates, key=lambda x: abs(x - amplitude))
     return "up" if landing > amplitude else "down"
+
+
+# ---------------------------------------------------------------------------------------------
+# Resonance of a system whose response folds (docs/model.md §4.4, §5.12).
+
+
+class BranchResonance(eqx.Module):
+    """Resonance of a series system with a cubic spring, from its frequency-response branch
+    (`branch_resonance`; `resonance` returns it for a model with `cubic_stiffness`).
+
+    The peak is the largest gain of the branch's STABLE orbits (what a quasi-static sweep can
+    reach), at a fold where the stable branch ends there. `quality_factor` follows (M12) only
+    where its definition holds, one half-maximum crossing of the stable branch on each side of
+    the peak (`quality_factor_defined`); it is NaN otherwise.
+    """
+
+    resonant_frequency: Float[Array, ""] = observable(
+        "Hz", "frequency of the largest gain of the stable branch")
+    peak_gain: Float[Array, ""] = observable("1", "kinematic gain there")
+    jump_up_frequency: Float[Array, ""] = observable(
+        "Hz", "fold at which a quasi-static sweep jumps up in amplitude (NaN: none)")
+    jump_down_frequency: Float[Array, ""] = observable(
+        "Hz", "fold at which a quasi-static sweep jumps down in amplitude (NaN: none)")
+    hysteresis_width: Float[Array, ""] = observable(
+        "Hz", "|jump_down - jump_up|: the range with two stable orbits (NaN: no fold)")
+    quality_factor: Float[Array, ""] = observable(
+        "1", "Q = f_r / (f_hi - f_lo) where one half-maximum crossing lies on each side")
+    lower_frequency: Float[Array, ""] = observable(
+        "Hz", "half-maximum frequency below resonance (NaN unless the only one)")
+    upper_frequency: Float[Array, ""] = observable(
+        "Hz", "half-maximum frequency above resonance (NaN unless the only one)")
+    natural_frequency: Float[Array, ""] = observable("Hz", "sqrt(k / I) / (2 pi)")
+    efficiency: Float[Array, ""] = observable("1", "dynamic efficiency at resonance")
+    error_estimate: Float[Array, ""] = observable(
+        "1", "estimated relative error of the orbit at resonance")
+    converged: Bool[Array, ""] = observable(
+        "1", "the branch covers the span and the peak is inside it", dtype=np.bool_)
+    quality_factor_defined: Bool[Array, ""] = observable(
+        "1", "one half-maximum crossing of the stable branch on each side of the peak",
+        dtype=np.bool_)
+
+
+def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(), *,
+                     span=(0.1, 4.0)):
+    """The resonance of a `SeriesSpringWing` from its frequency-response branch over `span`
+    times its natural frequency (its own `frequency` is ignored): `BranchResonance`.
+
+    **Returns:** `(BranchResonance, Branch)`.
+    """
+    if not isinstance(system, SeriesSpringWing):
+        raise TypeError(f"resonance: system must be a SeriesSpringWing, got "
+                        f"{type(system).__name__}")
+    f_n = float(np.sqrt(float(system.stiffness) / float(system.inertia)) / (2 * np.pi))
+    branch = response_curve(system, "frequency", (span[0] * f_n, span[1] * f_n), solver=solver,
+                            config=config)
+    origin, end = branch.span
+    model = jax.tree.map(lambda x: jnp.asarray(x, float), system)
+    problem = _Problem(model, jnp.asarray(origin), jnp.asarray(end - origin), "frequency",
+                       branch.steps)
+    v, g = np.asarray(branch.value), np.asarray(branch.gain)
+    stable = np.asarray(branch.stable)
+    ys = np.stack([np.asarray(branch.phase_start), np.asarray(branch.angle_start),
+                   (v - origin) / (end - origin)], axis=1)
+
+    def orbit(y_guess, value):
+        c = _fixed(problem, config, jnp.asarray(y_guess), (value - origin) / (end - origin))
+        obs = _observe_padded(problem, c.y[None])
+        return c, jax.tree.map(lambda a: a[0], obs)
+
+    g_stable = np.where(stable, g, -np.inf)
+    i = int(np.argmax(g_stable))
+    fold_peak = None
+    for e in branch.folds:
+        # The stable segment ends at this fold next to the sampled maximum.
+        if abs(float(e.arclength) - float(branch.arclength[i])) <= 1.5 * np.max(
+                np.diff(np.asarray(branch.arclength))) and float(e.gain) >= g[i]:
+            fold_peak = e
+    if fold_peak is not None:
+        f_r, peak = float(fold_peak.parameter), float(fold_peak.gain)
+        _, obs = orbit(ys[i], f_r)
+    else:
+        # Golden section on the gain between the neighbours of the sampled maximum.
+        lo, hi = v[max(i - 1, 0)], v[min(i + 1, len(v) - 1)]
+        k_of = max(i - 1, 0)
+        invphi = (np.sqrt(5) - 1) / 2
+
+        def gain_at(f):
+            w = (f - v[k_of]) / (v[k_of + 2 if k_of + 2 < len(v) else k_of + 1] - v[k_of])
+            guess = ys[k_of] + w * (ys[min(k_of + 2, len(v) - 1)] - ys[k_of])
+            return float(orbit(guess, f)[1]["gain"])
+
+        a, b = min(lo, hi), max(lo, hi)
+        c1, c2 = b - invphi * (b - a), a + invphi * (b - a)
+        g1, g2 = gain_at(c1), gain_at(c2)
+        while b - a > 1e-10 * max(1.0, abs(b)):
+            if g1 > g2:
+                b, c2, g2 = c2, c1, g1
+                c1 = b - invphi * (b - a)
+                g1 = gain_at(c1)
+            else:
+                a, c1, g1 = c1, c2, g2
+                c2 = a + invphi * (b - a)
+                g2 = gain_at(c2)
+        f_r = 0.5 * (a + b)
+        _, obs = orbit(ys[i], f_r)
+        peak = float(obs["gain"])
+    half = 0.5 * peak
+    lower, upper = [], []
+    for k in range(len(v) - 1):
+        if not (stable[k] and stable[k + 1]) or (g[k] - half) * (g[k + 1] - half) > 0:
+            continue
+        # Secant on the gain along the segment, each trial solved at its frequency.
+        fa, fb, ga, gb = v[k], v[k + 1], g[k] - half, g[k + 1] - half
+        for _ in range(60):
+            f = fb - gb * (fb - fa) / (gb - ga) if gb != ga else fb
+            w = (f - v[k]) / (v[k + 1] - v[k])
+            gf = float(orbit(ys[k] + w * (ys[k + 1] - ys[k]), f)[1]["gain"]) - half
+            fa, ga, fb, gb = fb, gb, f, gf
+            if abs(fb - fa) <= 1e-12 * abs(fb):
+                break
+        (lower if fb < f_r else upper).append(fb)
+    defined = len(lower) == 1 and len(upper) == 1
+    nan = float("nan")
+    f_lo, f_hi = (lower[0], upper[0]) if defined else (nan, nan)
+    inside = bool(branch.complete) and v.min() < f_r < v.max()
+    res = BranchResonance(
+        resonant_frequency=jnp.asarray(f_r), peak_gain=jnp.asarray(peak),
+        jump_up_frequency=jnp.asarray(branch.jump_up),
+        jump_down_frequency=jnp.asarray(branch.jump_down),
+        hysteresis_width=jnp.asarray(branch.hysteresis_width),
+        quality_factor=jnp.asarray(f_r / (f_hi - f_lo) if defined else nan),
+        lower_frequency=jnp.asarray(f_lo), upper_frequency=jnp.asarray(f_hi),
+        natural_frequency=jnp.asarray(f_n), efficiency=obs["efficiency"],
+        error_estimate=obs["error_estimate"], converged=jnp.asarray(inside),
+        quality_factor_defined=jnp.asarray(defined))
+    return res, branch
