@@ -56,8 +56,46 @@ class Resonance(eqx.Module):
         "1", "the gain falls to half its peak below resonance", dtype=np.bool_, sweep=False)
 
 
+class BranchResonance(eqx.Module):
+    """Resonance of a series system with a cubic spring, from its frequency-response branch
+    (`continuation.branch_resonance`; `resonance` returns it for a model with `cubic_stiffness`).
+
+    The peak is the largest gain of the branch's STABLE orbits (what a quasi-static sweep can
+    reach), at a fold where the stable branch ends there. `quality_factor` follows (M12) only
+    where its definition holds, one half-maximum crossing of the stable branch on each side of
+    the peak (`quality_factor_defined`); it is NaN otherwise.
+    """
+
+    resonant_frequency: Float[Array, ""] = observable(
+        "Hz", "frequency of the largest gain of the stable branch")
+    peak_gain: Float[Array, ""] = observable("1", "kinematic gain there")
+    jump_up_frequency: Float[Array, ""] = observable(
+        "Hz", "fold at which a quasi-static sweep jumps up in amplitude (NaN: none)")
+    jump_down_frequency: Float[Array, ""] = observable(
+        "Hz", "fold at which a quasi-static sweep jumps down in amplitude (NaN: none)")
+    hysteresis_width: Float[Array, ""] = observable(
+        "Hz", "|jump_down - jump_up|: the range with two stable orbits (NaN: no fold)")
+    quality_factor: Float[Array, ""] = observable(
+        "1", "Q = f_r / (f_hi - f_lo) where one half-maximum crossing lies on each side")
+    lower_frequency: Float[Array, ""] = observable(
+        "Hz", "half-maximum frequency below resonance (NaN unless the only one)")
+    upper_frequency: Float[Array, ""] = observable(
+        "Hz", "half-maximum frequency above resonance (NaN unless the only one)")
+    natural_frequency: Float[Array, ""] = observable("Hz", "sqrt(k / I) / (2 pi)")
+    efficiency: Float[Array, ""] = observable("1", "dynamic efficiency at resonance")
+    error_estimate: Float[Array, ""] = observable(
+        "1", "estimated relative error of the orbit at resonance")
+    converged: Bool[Array, ""] = observable(
+        "1", "the branch covers the span and the peak is inside it", dtype=np.bool_)
+    quality_factor_defined: Bool[Array, ""] = observable(
+        "1", "one half-maximum crossing of the stable branch on each side of the peak",
+        dtype=np.bool_)
+
+
+
 def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *,
-              scan_points: int = 48, span: tuple[float, float] = (0.1, 4.0)) -> Resonance:
+              scan_points: int = 48, span: tuple[float, float] = (0.1, 4.0)
+              ) -> Resonance | BranchResonance:
     """Resonance of a `SeriesSpringWing` at its motor amplitude (its own `frequency` is ignored).
 
     **Arguments:**
@@ -68,7 +106,7 @@ def resonance(system: SeriesSpringWing, config: SolverConfig = SolverConfig(), *
       over `span` times the natural frequency.
 
     **Returns:** a `Resonance`; for a system with a `cubic_stiffness` (other than a concrete
-    zero), a `continuation.BranchResonance` from its frequency-response branch instead (the
+    zero), a `BranchResonance` from its frequency-response branch instead (the
     peak of the stable orbits, the jump frequencies and the hysteresis width; docs/model.md
     §4.4), which needs concrete values (not under `jit` or `vmap`).
     """

@@ -42,10 +42,10 @@ import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from ._floquet import half_period_jacobian
-from ._observable import observable
 from ._observables import period_observables
 from ._point import _STEP_RATE, _fastest_rate
 from ._residual import present_fields, residual, residual_jacobians
+from ._resonance import BranchResonance
 from ._steady import SolverConfig, Status, SteadyState, harmonic_balance_start
 from .models import ParallelSpringWing, SeriesSpringWing
 from .models._base import require_point
@@ -100,7 +100,8 @@ class Event(eqx.Module):
     amplitude's jump of the sweep that leaves the branch there; `""` where no stable orbit of
     the branch is there to land on); `parameter`, `amplitude` (wing amplitude, rad), `gain`
     (series; NaN for parallel), `arclength`; `eigenvalue`: the half map's eigenvalue nearest
-    +1 (fold) or -1 (symmetry breaking) there.
+    +1 (fold) or -1 (symmetry breaking) there; `phase_start`, `angle_start`: the orbit's
+    shooting unknowns there (canonical, as `Branch`'s).
     """
 
     parameter: jnp.ndarray
@@ -108,6 +109,8 @@ class Event(eqx.Module):
     gain: jnp.ndarray
     arclength: jnp.ndarray
     eigenvalue: jnp.ndarray
+    phase_start: jnp.ndarray
+    angle_start: jnp.ndarray
     kind: str = eqx.field(static=True)
     turning: str = eqx.field(static=True, default="")
     jump: str = eqx.field(static=True, default="")
@@ -660,7 +663,8 @@ def _event(problem, kind, branch, i, arclength, c):
         jump = _landing(branch, i, value, float(obs["wing_amplitude"][0]))
     return Event(parameter=jnp.asarray(value), amplitude=obs["wing_amplitude"][0],
                  gain=obs["gain"][0], arclength=jnp.asarray(arclength),
-                 eigenvalue=jnp.asarray(nearest), kind=kind, turning=turning, jump=jump)
+                 eigenvalue=jnp.asarray(nearest), phase_start=c.y[0], angle_start=c.y[1],
+                 kind=kind, turning=turning, jump=jump)
 
 
 def _landing(branch, i, value, amplitude):
@@ -686,42 +690,6 @@ def _landing(branch, i, value, amplitude):
 
 # ---------------------------------------------------------------------------------------------
 # Resonance of a system whose response folds (docs/model.md §4.4, §5.12).
-
-
-class BranchResonance(eqx.Module):
-    """Resonance of a series system with a cubic spring, from its frequency-response branch
-    (`branch_resonance`; `resonance` returns it for a model with `cubic_stiffness`).
-
-    The peak is the largest gain of the branch's STABLE orbits (what a quasi-static sweep can
-    reach), at a fold where the stable branch ends there. `quality_factor` follows (M12) only
-    where its definition holds, one half-maximum crossing of the stable branch on each side of
-    the peak (`quality_factor_defined`); it is NaN otherwise.
-    """
-
-    resonant_frequency: Float[Array, ""] = observable(
-        "Hz", "frequency of the largest gain of the stable branch")
-    peak_gain: Float[Array, ""] = observable("1", "kinematic gain there")
-    jump_up_frequency: Float[Array, ""] = observable(
-        "Hz", "fold at which a quasi-static sweep jumps up in amplitude (NaN: none)")
-    jump_down_frequency: Float[Array, ""] = observable(
-        "Hz", "fold at which a quasi-static sweep jumps down in amplitude (NaN: none)")
-    hysteresis_width: Float[Array, ""] = observable(
-        "Hz", "|jump_down - jump_up|: the range with two stable orbits (NaN: no fold)")
-    quality_factor: Float[Array, ""] = observable(
-        "1", "Q = f_r / (f_hi - f_lo) where one half-maximum crossing lies on each side")
-    lower_frequency: Float[Array, ""] = observable(
-        "Hz", "half-maximum frequency below resonance (NaN unless the only one)")
-    upper_frequency: Float[Array, ""] = observable(
-        "Hz", "half-maximum frequency above resonance (NaN unless the only one)")
-    natural_frequency: Float[Array, ""] = observable("Hz", "sqrt(k / I) / (2 pi)")
-    efficiency: Float[Array, ""] = observable("1", "dynamic efficiency at resonance")
-    error_estimate: Float[Array, ""] = observable(
-        "1", "estimated relative error of the orbit at resonance")
-    converged: Bool[Array, ""] = observable(
-        "1", "the branch covers the span and the peak is inside it", dtype=np.bool_)
-    quality_factor_defined: Bool[Array, ""] = observable(
-        "1", "one half-maximum crossing of the stable branch on each side of the peak",
-        dtype=np.bool_)
 
 
 def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(), *,
