@@ -9,6 +9,7 @@ package's sources, so a later process only deserialises it. Any problem with the
 falls back to tracing (and rewrites it).
 """
 
+import functools
 from pathlib import Path
 
 import jax
@@ -122,19 +123,22 @@ def exported_resonance(config=SolverConfig(), cache_dir=None):
     gains come from the search's own loop (`resonance_and_gains`), not a second solver."""
     from ._resonance import PAPER_FREQUENCIES, Resonance, resonance_and_gains
 
-    names = parameter_names("series", "dimensional")
     keys = tuple(observables(Resonance))
+    calls = {}
 
-    def run(x):
+    def run(names, x):
         system = make_model("series", "dimensional", dict(zip(names, x)))
         res, gains = resonance_and_gains(system, config, PAPER_FREQUENCIES)
         return jnp.concatenate([jnp.stack(_fields(res, keys, x.dtype)), gains.astype(x.dtype)])
 
-    call = _cached("resonance", jax.jit(run), len(names), tuple(config.to_dict().values()),
-                   cache_dir)
-
     def fn(values):
-        out = _floats(call(_vector(values, names)))
+        names = given_names("series", "dimensional", values)
+        if names not in calls:
+            optional = names[len(parameter_names("series", "dimensional")):]
+            calls[names] = _cached("resonance", jax.jit(functools.partial(run, names)),
+                                   len(names), (*optional, *config.to_dict().values()),
+                                   cache_dir)
+        out = _floats(calls[names](_vector(values, names)))
         return dict(zip(keys, out[:len(keys)])), out[len(keys):]
 
     return fn
@@ -147,20 +151,23 @@ def exported_optimum(form, objective, bounds, config=SolverConfig(), cache_dir=N
     floats, part of the key: one export per search interval)."""
     from ._optimise import StiffnessOptimum, optimal_stiffness
 
-    names = parameter_names("series", form)
     keys = tuple(observables(StiffnessOptimum))
     bounds = (float(bounds[0]), float(bounds[1]))
+    calls = {}
 
-    def run(x):
+    def run(names, x):
         system = make_model("series", form, dict(zip(names, x)))
         res = optimal_stiffness(system, objective, config, bounds=bounds)
         return jnp.stack(_fields(res, keys, x.dtype))
 
-    call = _cached("optimum", jax.jit(run), len(names),
-                   (form, objective, *bounds, *config.to_dict().values()), cache_dir)
-
     def fn(values):
-        return dict(zip(keys, _floats(call(_vector(values, names)))))
+        names = given_names("series", form, values)
+        if names not in calls:
+            optional = names[len(parameter_names("series", form)):]
+            calls[names] = _cached("optimum", jax.jit(functools.partial(run, names)),
+                                   len(names), (form, *optional, objective, *bounds,
+                                                *config.to_dict().values()), cache_dir)
+        return dict(zip(keys, _floats(calls[names](_vector(values, names)))))
 
     return fn
 
@@ -179,9 +186,9 @@ def exported_step(model, form, ratio, periods, config=SolverConfig(), cache_dir=
     `springwing step` never traces the transient twice."""
     from .dynamics import step_response
 
-    names = parameter_names(model, form)
+    calls = {}
 
-    def run(x):
+    def run(names, x):
         system = make_model(model, form, dict(zip(names, x[:-1])))
         if ratio:
             r = step_response(system, amplitude_ratio=x[-1], periods=periods, config=config)
@@ -190,11 +197,15 @@ def exported_step(model, form, ratio, periods, config=SolverConfig(), cache_dir=
         return jnp.concatenate([jnp.stack(_fields(r, _STEP_SCALARS, x.dtype)),
                                 r.amplitudes.astype(x.dtype)])
 
-    call = _cached("step", jax.jit(run), len(names) + 1,
-                   (model, form, ratio, periods, *config.to_dict().values()), cache_dir)
-
     def fn(values, target):
-        out = _floats(call(_vector(values, names, target)))
+        # A system with an optional parameter is another function, keyed by it (as `point`).
+        names = given_names(model, form, values)
+        if names not in calls:
+            optional = names[len(parameter_names(model, form)):]
+            calls[names] = _cached("step", jax.jit(functools.partial(run, names)),
+                                   len(names) + 1, (model, form, *optional, ratio, periods,
+                                                    *config.to_dict().values()), cache_dir)
+        out = _floats(calls[names](_vector(values, names, target)))
         k = len(_STEP_SCALARS)
         return dict(zip(_STEP_SCALARS, out[:k])), out[k:]
 

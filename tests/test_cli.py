@@ -245,3 +245,43 @@ def test_subprocess_bad_argument_is_one_line():
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip() == "springwing: error: --inertia must be finite, got nan"
+
+
+# ------------------------------------------------------- model flags from the declarations
+
+
+def _flags_of(command):
+    import inspect
+
+    return {p.name for p in inspect.signature(command).parameters.values()}
+
+
+def test_model_flags_are_the_declarations():
+    """`point` and `step` have one flag per parameter any model declares, `resonance` one per
+    parameter of the dimensional series model but its frequency (what it solves for): read
+    from the declarations, so a parameter added to a model is a flag with no edit of the CLI.
+    The flags' help names the unit the CLI takes (degrees for a motor amplitude)."""
+    from springwing_jax._parameters import UNITS, model_class
+    from springwing_jax.cli import analyses, dynamics, point
+    from springwing_jax.models._base import parameters
+
+    every = {n for kind in (("series", "dimensional"), ("parallel", "dimensional"),
+                            ("series", "nondimensional"), ("parallel", "nondimensional"))
+             for n in parameters(model_class(*kind))}
+    assert every <= _flags_of(point.point) and every <= _flags_of(dynamics.step)
+    series = set(parameters(model_class("series", "dimensional")))
+    assert _flags_of(analyses.resonance) & every == series - {"frequency"}
+    assert UNITS["motor_amplitude"] == "deg"
+    option = [a for a in point.point.__signature__.parameters["motor_amplitude"].annotation
+              .__metadata__][0]
+    assert "(deg; series, dimensional)" in option.help
+
+
+def test_optional_parameter_refused_where_its_term_is_not_modelled(capsys):
+    """A flag the step response cannot honour (a friction) is one line, not dropped."""
+    code, out, err = cli(["step", *flags(SERIES), "--friction", "0.002", "--amplitude-ratio",
+                          "1.2"], capsys)
+    assert_one_line_error(code, out, err, "friction", "step response has no friction term")
+    code, out, err = cli(["point", *flags(SERIES), "--friction", "0.002", "--flow-speed", "1",
+                          "--flow-radius", "0.1"], capsys)
+    assert_one_line_error(code, out, err, "--friction", "external flow")

@@ -1,5 +1,7 @@
 """Shared pieces of the command-line face: the user-error type, option aliases, output."""
 
+import functools
+import inspect
 import json
 import math
 import os
@@ -57,41 +59,105 @@ def flag(name):
 ModelOpt = Annotated[str, typer.Option("--model", help="series | parallel")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 F = float | None
-InertiaOpt = Annotated[F, typer.Option(help="Total inertia I (kg m^2).")]
-StiffnessOpt = Annotated[F, typer.Option(help="Spring stiffness k (N m/rad).")]
-DragOpt = Annotated[F, typer.Option(help="Drag torque coefficient Gamma (N m s^2).")]
-LossOpt = Annotated[F, typer.Option(help="Structural loss factor gamma (-).")]
-FrequencyOpt = Annotated[F, typer.Option(help="Drive frequency (Hz).")]
-MotorAmplitudeOpt = Annotated[F, typer.Option(help="Motor amplitude (degrees).")]
-WeisFoghOpt = Annotated[F, typer.Option(help="Weis-Fogh number N (non-dimensional).")]
 StepsOpt = Annotated[int, typer.Option(
     help="Dopri8 steps per half period at the least; points that need it are re-solved finer.")]
 
-
-FrictionOpt = Annotated[F, typer.Option(
-    help="Coulomb bearing friction f (N m), dimensional systems; default none.")]
-ReducedFrictionOpt = Annotated[F, typer.Option(
-    help="Reduced friction F_hat = f / (I w^2 th0), non-dimensional systems; default none.")]
+KINDS = (("series", "dimensional"), ("parallel", "dimensional"),
+         ("series", "nondimensional"), ("parallel", "nondimensional"))
+"""Every `(model, form)` a command can build."""
 
 
-def system_values(inertia, stiffness, drag, loss, motor_amplitude, torque_amplitude,
-                  frequency, weis_fogh, reduced_stiffness, model, *, friction=None,
-                  reduced_friction=None):
-    """Decide the form from the flags given and collect the parameters, naming what is wrong.
-    The optional parameters (`friction`, `reduced_friction`) may be left out."""
+def declared(kinds=KINDS):
+    """`{name: declaration}` of the parameters the models of `kinds` declare, in declaration
+    order (dimensional series first), with `kinds` the kinds that declare each."""
+    from .._parameters import model_class
+    from ..models._base import parameters
+
+    out = {}
+    for kind in kinds:
+        for name, meta in parameters(model_class(*kind)).items():
+            out.setdefault(name, {**meta, "kinds": []})["kinds"].append(kind)
+    return out
+
+
+def _applies(kinds, everywhere):
+    if set(kinds) == set(everywhere):
+        return ""
+    models = sorted({m for m, _ in kinds}, key=("series", "parallel").index)
+    forms = sorted({f for _, f in kinds}, key=("dimensional", "nondimensional").index)
+    words = []
+    if len(models) < len({m for m, _ in everywhere}):
+        words.append(" and ".join(models))
+    if len(forms) < len({f for _, f in everywhere}):
+        words.append(" and ".join(forms))
+    return f"; {', '.join(words)}" if words else ""
+
+
+def parameter_option(name, meta, help=None, everywhere=KINDS):
+    """The Typer option of one declared parameter: `--name`, its description and user unit
+    (motor amplitudes in degrees), and the systems it applies to; `help` replaces the
+    description."""
+    from .._parameters import UNITS
+
+    unit = "-" if UNITS[name] == "1" else UNITS[name]
+    text = help or f"{meta['description'][0].upper()}{meta['description'][1:]}"
+    extra = "; optional, default none" if meta["optional"] else ""
+    return Annotated[F, typer.Option(
+        flag(name), help=f"{text} ({unit}{_applies(meta['kinds'], everywhere)}{extra}).")]
+
+
+def with_model_flags(kinds=KINDS, *, exclude=(), help=None):
+    """Give a command one flag per parameter the models of `kinds` declare (read from the
+    declarations: a parameter added to a model is a flag of every command that builds it, with
+    no edit here), except `exclude`; `help` overrides a parameter's description.
+
+    The command takes its other options as usual and the parameters as one keyword argument
+    `values`, `{name: value or None}`. The flags come after the command's `--model` option (or
+    first, without one)."""
+    def decorate(command):
+        own = inspect.signature(command).parameters
+        if "values" not in own:
+            raise TypeError(f"{command.__name__} needs a `values` parameter for the model flags")
+        names = {n: m for n, m in declared(kinds).items() if n not in exclude}
+        flags = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                   annotation=parameter_option(n, m, (help or {}).get(n), kinds))
+                 for n, m in names.items()]
+        params = []
+        for p in own.values():
+            if p.name == "values":
+                continue
+            positional = p.default is inspect.Parameter.empty  # a Typer argument
+            params.append(p if positional else p.replace(kind=inspect.Parameter.KEYWORD_ONLY))
+            if p.name == "model":
+                params += flags
+        if "model" not in own:
+            params = [p for p in params if p.default is inspect.Parameter.empty] + flags + [
+                p for p in params if p.default is not inspect.Parameter.empty]
+
+        @functools.wraps(command)
+        def run(**kwargs):
+            values = {n: kwargs.pop(n) for n in names}
+            return command(values=values, **kwargs)
+
+        del run.__wrapped__  # Typer reads `__signature__`, not the wrapped function's
+        run.__signature__ = inspect.Signature(params)
+        return run
+
+    return decorate
+
+
+def system_values(model, values):
+    """Decide the form from the flags given (`values`, `{name: value or None}`) and collect the
+    parameters, naming what is wrong. The optional parameters (a friction) may be left out."""
     from .._parameters import optional_parameter_names, parameter_names
 
-    flags = {
-        "inertia": inertia, "stiffness": stiffness, "drag": drag, "loss": loss,
-        "motor_amplitude": motor_amplitude, "torque_amplitude": torque_amplitude,
-        "frequency": frequency, "weis_fogh": weis_fogh, "reduced_stiffness": reduced_stiffness,
-        "friction": friction, "reduced_friction": reduced_friction,
-    }
-    given = {k: v for k, v in flags.items() if v is not None}
-    nondim = weis_fogh is not None or reduced_stiffness is not None
-    form = "nondimensional" if nondim else "dimensional"
+    given = {k: v for k, v in values.items() if v is not None}
     if model not in ("series", "parallel"):
         raise UserError(f"--model must be series or parallel, got {model!r}")
+    # Non-dimensional when a parameter only a non-dimensional system needs is given (N, K_hat)
+    only = set(parameter_names(model, "nondimensional")) - set(
+        parameter_names(model, "dimensional"))
+    form = "nondimensional" if only & set(given) else "dimensional"
     names = parameter_names(model, form)
     for key in given:
         if key not in names + optional_parameter_names(model, form):
@@ -118,21 +184,6 @@ def build_model(model, form, values):
         raise UserError(f"{flag(err.name)} {err.problem}") from None
     except ValueError as err:
         raise UserError(str(err)) from None
-
-
-def series_system(inertia, stiffness, drag, loss, motor_amplitude, frequency, need):
-    """A dimensional series system from CLI flags; `need` lists the flags that must be given
-    (the others are filled with a placeholder 1.0: the analysis ignores them)."""
-    flags = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss,
-                 motor_amplitude=motor_amplitude, frequency=frequency)
-    for key in need:
-        if flags[key] is None:
-            raise UserError(f"{flag(key)} is required")
-    for key, value in flags.items():
-        if value is not None and key not in need:
-            raise UserError(f"{flag(key)} does not apply here")
-    return build_model("series", "dimensional", {k: 1.0 if v is None else v
-                                                 for k, v in flags.items()})
 
 
 def solver_config(steps):

@@ -7,35 +7,39 @@ import typer
 
 from ._app import app
 from ._common import (
-    DragOpt,
-    F,
-    FrequencyOpt,
-    InertiaOpt,
     JsonOpt,
-    LossOpt,
     ModelOpt,
-    MotorAmplitudeOpt,
     StepsOpt,
-    StiffnessOpt,
     UserError,
-    WeisFoghOpt,
     build_model,
     emit,
     enable_compilation_cache,
     flag,
-    series_system,
     solver_config,
+    with_model_flags,
 )
+
+SERIES = (("series", "dimensional"),)
+
+
+def _series_values(values, need, placeholder):
+    """The flags of a dimensional series system: those in `need` given, `placeholder` (the
+    parameters the analysis solves for or ignores) filled with 1.0, validated (a `ParameterError`
+    names the flag)."""
+    given = {k: v for k, v in values.items() if v is not None}
+    for key in need:
+        if key not in given:
+            raise UserError(f"{flag(key)} is required")
+    system = {**given, **{k: 1.0 for k in placeholder}}
+    build_model("series", "dimensional", system)
+    return system
 
 
 @app.command()
+@with_model_flags(SERIES, exclude=("frequency",))
 def resonance(
     model: ModelOpt = "series",
-    inertia: InertiaOpt = None,
-    stiffness: StiffnessOpt = None,
-    drag: DragOpt = None,
-    loss: LossOpt = None,
-    motor_amplitude: MotorAmplitudeOpt = None,
+    values: dict = None,
     steps: StepsOpt = 16,
     as_json: JsonOpt = False,
 ):
@@ -43,22 +47,20 @@ def resonance(
     if model != "series":
         raise UserError("--model: resonance is defined for the series system (the parallel "
                         "model has no kinematic gain)")
-    series_system(inertia, stiffness, drag, loss, motor_amplitude, None,  # validates
-                  ("inertia", "stiffness", "drag", "loss", "motor_amplitude"))
+    values = _series_values(values, ("inertia", "stiffness", "drag", "loss", "motor_amplitude"),
+                            ("frequency",))  # the frequency: what the search solves for
     config = solver_config(steps)
     from .. import closed_forms
     from .._exported import exported_resonance
     from .._observable import observables
     from .._resonance import PAPER_FREQUENCIES, Resonance, polyfit_resonance
 
-    values = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss,
-                  motor_amplitude=motor_amplitude, frequency=1.0)  # frequency: ignored
     # The search and the paper's sampled gains, one exported, pre-traced function (as `point`).
     res, gains = exported_resonance(config, enable_compilation_cache())(values)
     f_poly, g_poly = polyfit_resonance(PAPER_FREQUENCIES, gains)
     reported = {k: o for k, o in observables(Resonance).items()
                 if o.sweep and k != "converged"}
-    out = {"model": "series", "motor_amplitude": motor_amplitude}
+    out = {"model": "series", "motor_amplitude": values["motor_amplitude"]}
     out.update({k: o.dtype(res[k]).item() for k, o in reported.items()})
     out["polyfit_resonant_frequency"] = f_poly
     out["polyfit_peak_gain"] = g_poly
@@ -70,14 +72,11 @@ def resonance(
 
 
 @app.command()
+@with_model_flags(SERIES + (("series", "nondimensional"),),
+                  exclude=("stiffness", "reduced_stiffness"))
 def optimise(
     model: ModelOpt = "series",
-    weis_fogh: WeisFoghOpt = None,
-    inertia: Annotated[F, typer.Option(help="Total inertia I (kg m^2), dimensional.")] = None,
-    drag: DragOpt = None,
-    loss: LossOpt = None,
-    motor_amplitude: MotorAmplitudeOpt = None,
-    frequency: FrequencyOpt = None,
+    values: dict = None,
     objective: Annotated[str, typer.Option(help="gain | efficiency")] = "efficiency",
     k_min: Annotated[float, typer.Option(help="Lower bound of K_hat.")] = 0.2,
     k_max: Annotated[float, typer.Option(help="Upper bound of K_hat.")] = 5.0,
@@ -90,24 +89,25 @@ def optimise(
         raise UserError("--model: stiffness optimisation is implemented for the series system")
     if objective not in ("gain", "efficiency"):
         raise UserError(f"--objective must be gain or efficiency, got {objective!r}")
-    if loss is None:
+    if values["loss"] is None:
         raise UserError("--loss is required")
     if not (0 < k_min < k_max < math.inf):
         raise UserError(f"--k-min/--k-max must satisfy 0 < k_min < k_max, got {k_min}, {k_max}")
-    nondim = weis_fogh is not None
+    given = {k: v for k, v in values.items() if v is not None}
+    nondim = "weis_fogh" in given
     if nondim:
-        for name, val in (("inertia", inertia), ("drag", drag),
-                          ("motor_amplitude", motor_amplitude), ("frequency", frequency)):
-            if val is not None:
+        for name in given:
+            if name not in ("weis_fogh", "loss", "reduced_friction"):
                 raise UserError(f"{flag(name)} does not apply with --weis-fogh")
         # The reduced stiffness is what the optimiser solves for; 1.0 is a placeholder.
-        values = dict(weis_fogh=weis_fogh, reduced_stiffness=1.0, loss=loss)
+        values = {**given, "reduced_stiffness": 1.0}
         build_model("series", "nondimensional", values)  # validates, naming the flag
     else:
-        series_system(inertia, None, drag, loss, motor_amplitude, frequency,
-                      ("inertia", "drag", "loss", "motor_amplitude", "frequency"))
-        values = dict(inertia=inertia, stiffness=1.0, drag=drag, loss=loss,
-                      motor_amplitude=motor_amplitude, frequency=frequency)  # stiffness: ignored
+        if "reduced_friction" in given:
+            raise UserError("--reduced-friction applies with --weis-fogh (--friction for a "
+                            "dimensional wing)")
+        values = _series_values(values, ("inertia", "drag", "loss", "motor_amplitude",
+                                         "frequency"), ("stiffness",))  # stiffness: solved for
     config = solver_config(steps)
     from .._exported import exported_optimum
     from .._observable import observables
@@ -117,14 +117,11 @@ def optimise(
     # The scan and the golden-section search, one exported, pre-traced function (as `point`).
     res = exported_optimum(form, objective, (k_min, k_max), config,
                            enable_compilation_cache())(values)
+    shown = {k: v for k, v in values.items() if k not in ("stiffness", "reduced_stiffness")}
+    out = {"model": "series", "form": form, **shown, "objective": objective}
     if nondim:
-        out = {"model": "series", "form": "nondimensional", "weis_fogh": weis_fogh,
-               "loss": loss, "objective": objective}
         keys = ("reduced_stiffness", "gain", "efficiency", "bennett_reduced_stiffness")
     else:
-        out = {"model": "series", "form": "dimensional", "inertia": inertia, "drag": drag,
-               "loss": loss, "motor_amplitude": motor_amplitude, "frequency": frequency,
-               "objective": objective}
         keys = ("stiffness", "reduced_stiffness", "gain", "efficiency", "weis_fogh",
                 "bennett_reduced_stiffness")
     out.update({k: res[k] for k in keys})

@@ -7,36 +7,24 @@ import typer
 
 from ._app import app
 from ._common import (
-    DragOpt,
     F,
-    FrequencyOpt,
-    InertiaOpt,
     JsonOpt,
-    LossOpt,
     ModelOpt,
-    StiffnessOpt,
     UserError,
-    WeisFoghOpt,
     build_model,
     emit,
     system_values,
     to_json,
+    with_model_flags,
 )
 
 
 @app.command()
+@with_model_flags(help={"motor_amplitude": "Motor amplitude before the step",
+                        "torque_amplitude": "Torque amplitude before the step"})
 def step(
     model: ModelOpt = "series",
-    inertia: InertiaOpt = None,
-    stiffness: StiffnessOpt = None,
-    drag: DragOpt = None,
-    loss: LossOpt = None,
-    motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude before the step (deg).")]
-    = None,
-    torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude before (N m).")] = None,
-    frequency: FrequencyOpt = None,
-    weis_fogh: WeisFoghOpt = None,
-    reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
+    values: dict = None,
     to_motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude after (deg).")] = None,
     to_torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude after (N m).")]
     = None,
@@ -46,8 +34,7 @@ def step(
 ):
     """Step the drive amplitude at drive phase 0 and report how many wingbeats the wing
     amplitude needs to follow (63% and 90% of the change), overshoot and transient energy."""
-    form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
-                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model)
+    form, values = system_values(model, values)
     targets = {"--to-motor-amplitude": to_motor_amplitude,
                "--to-torque-amplitude": to_torque_amplitude, "--amplitude-ratio": amplitude_ratio}
     given = [k for k, v in targets.items() if v is not None]
@@ -73,7 +60,10 @@ def step(
     target = math.radians(value) if to_motor_amplitude is not None else value
     step_fn = exported_step(model, form, amplitude_ratio is not None, periods,
                             cache_dir=enable_compilation_cache())
-    r, amps = step_fn(values, target)
+    try:
+        r, amps = step_fn(values, target)
+    except ValueError as err:  # a term the step response does not model (a friction)
+        raise UserError(str(err)) from None
     out = {"model": model, "form": form, **values}
     for name in ("amplitude_before", "amplitude_after", "drive_before", "drive_after",
                  "rise_periods_63", "rise_periods_90", "overshoot", "transient_energy"):

@@ -9,15 +9,13 @@ import typer
 
 from ._app import app
 from ._common import (
-    DragOpt,
-    InertiaOpt,
-    LossOpt,
     StepsOpt,
-    StiffnessOpt,
     UserError,
+    declared,
     enable_compilation_cache,
     flag,
     solver_config,
+    with_model_flags,
 )
 
 OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output.")]
@@ -34,11 +32,17 @@ def _pair(text, option):
     return values
 
 
-def _rig(inertia, stiffness, drag, loss):
+RIG = ("inertia", "stiffness", "drag", "loss")
+"""The fields of `experiment.Rig`: the flags of `analyze`, as the series model declares them."""
+_RIG_FLAGS = with_model_flags(
+    (("series", "dimensional"),),
+    exclude=tuple(n for n in declared((("series", "dimensional"),)) if n not in RIG))
+
+
+def _rig(values):
     from ..experiment import Rig
     from ..models import ParameterError
 
-    values = dict(inertia=inertia, stiffness=stiffness, drag=drag, loss=loss)
     for key, value in values.items():
         if value is None:
             raise UserError(f"{flag(key)} is required (the rig's {key.replace('_', ' ')})")
@@ -49,12 +53,10 @@ def _rig(inertia, stiffness, drag, loss):
 
 
 @app.command()
+@_RIG_FLAGS
 def analyze(
     path: Annotated[Path, typer.Argument(help="A trial file, or a folder of trials.")],
-    inertia: InertiaOpt = None,
-    stiffness: StiffnessOpt = None,
-    drag: DragOpt = None,
-    loss: LossOpt = None,
+    values: dict = None,
     out: Annotated[Path, typer.Option("--out", help="Output .zarr or .nc path.")] = Path(
         "experiment.nc"),
     columns: Annotated[str, typer.Option(
@@ -88,7 +90,7 @@ def analyze(
     )
     from ..experiment._output import DATASET_SUFFIXES, check_output, write_dataset
 
-    rig = _rig(inertia, stiffness, drag, loss)
+    rig = _rig(values)
     for name, value in (("--cutoff", cutoff), ("--counts-per-rev", counts_per_rev)) + (
             (("--discard", discard),) if discard is not None else ()):
         if not math.isfinite(value):

@@ -6,42 +6,27 @@ import typer
 
 from ._app import app
 from ._common import (
-    DragOpt,
     F,
-    FrequencyOpt,
-    FrictionOpt,
-    InertiaOpt,
     JsonOpt,
-    LossOpt,
     ModelOpt,
-    ReducedFrictionOpt,
     StepsOpt,
-    StiffnessOpt,
     UserError,
-    WeisFoghOpt,
     build_model,
     enable_compilation_cache,
+    flag,
     print_table,
     solver_config,
     system_values,
     to_json,
+    with_model_flags,
 )
 
 
 @app.command()
+@with_model_flags()
 def point(
     model: ModelOpt = "series",
-    inertia: InertiaOpt = None,
-    stiffness: StiffnessOpt = None,
-    drag: DragOpt = None,
-    loss: LossOpt = None,
-    motor_amplitude: Annotated[F, typer.Option(help="Motor amplitude (degrees), series.")] = None,
-    torque_amplitude: Annotated[F, typer.Option(help="Torque amplitude (N m), parallel.")] = None,
-    frequency: FrequencyOpt = None,
-    weis_fogh: WeisFoghOpt = None,
-    reduced_stiffness: Annotated[F, typer.Option(help="Reduced stiffness K_hat.")] = None,
-    friction: FrictionOpt = None,
-    reduced_friction: ReducedFrictionOpt = None,
+    values: dict = None,
     steps: StepsOpt = 16,
     flow_speed: Annotated[F, typer.Option(help="External flow speed U (m/s) at the wing.")]
     = None,
@@ -50,17 +35,17 @@ def point(
     as_json: JsonOpt = False,
 ):
     """Solve one operating point on its exact periodic steady state and print the observables."""
-    form, values = system_values(inertia, stiffness, drag, loss, motor_amplitude,
-                                 torque_amplitude, frequency, weis_fogh, reduced_stiffness, model,
-                                 friction=friction, reduced_friction=reduced_friction)
+    form, values = system_values(model, values)
     system = build_model(model, form, values)  # validated; the exported function rebuilds it
     if flow_speed is not None or flow_radius is not None:
+        from .._parameters import optional_parameter_names
         from .dynamics import point_in_flow
 
-        if friction is not None:
-            raise UserError("--friction: the steady state in an external flow has no friction "
-                            "term; leave out --friction or the flow")
-
+        for name in optional_parameter_names(model, form):
+            if name in values:
+                raise UserError(f"{flag(name)}: the steady state in an external flow has no "
+                                f"{name.replace('_', ' ')} term; leave out {flag(name)} or the "
+                                "flow")
         return point_in_flow(system, model, form, values, flow_speed, flow_radius, as_json)
     config = solver_config(steps)
     from .._exported import exported_point
