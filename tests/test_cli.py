@@ -258,11 +258,12 @@ def _flags_of(command):
 
 def test_model_flags_are_the_declarations():
     """`point` and `step` have one flag per parameter any model declares, `resonance` one per
-    parameter of the dimensional series model but its frequency (what it solves for): read
+    parameter of the dimensional series model but its frequency (what it solves for), `fit` one
+    per rig parameter of either dimensional model (their drives come from the trials): read
     from the declarations, so a parameter added to a model is a flag with no edit of the CLI.
     The flags' help names the unit the CLI takes (degrees for a motor amplitude)."""
-    from springwing_jax._parameters import UNITS, model_class
-    from springwing_jax.cli import analyses, dynamics, point
+    from springwing_jax._parameters import UNITS, model_class, system_parameters
+    from springwing_jax.cli import analyses, dynamics, fit, point
     from springwing_jax.models._base import parameters
 
     every = {n for kind in (("series", "dimensional"), ("parallel", "dimensional"),
@@ -271,6 +272,8 @@ def test_model_flags_are_the_declarations():
     assert every <= _flags_of(point.point) and every <= _flags_of(dynamics.step)
     series = set(parameters(model_class("series", "dimensional")))
     assert _flags_of(analyses.resonance) & every == series - {"frequency"}
+    rig = set(system_parameters("series")) | set(system_parameters("parallel"))
+    assert _flags_of(fit.fit) & every == rig
     assert UNITS["motor_amplitude"] == "deg"
     option = [a for a in point.point.__signature__.parameters["motor_amplitude"].annotation
               .__metadata__][0]

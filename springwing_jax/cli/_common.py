@@ -93,23 +93,24 @@ def _applies(kinds, everywhere):
     return f"; {', '.join(words)}" if words else ""
 
 
-def parameter_option(name, meta, help=None, everywhere=KINDS):
+def parameter_option(name, meta, help=None, everywhere=KINDS, note=""):
     """The Typer option of one declared parameter: `--name`, its description and user unit
     (motor amplitudes in degrees), and the systems it applies to; `help` replaces the
-    description."""
+    description, `note` is appended."""
     from .._parameters import UNITS
 
     unit = "-" if UNITS[name] == "1" else UNITS[name]
     text = help or f"{meta['description'][0].upper()}{meta['description'][1:]}"
-    extra = "; optional, default none" if meta["optional"] else ""
+    extra = "; optional, default none" if meta["optional"] and not note else ""
     return Annotated[F, typer.Option(
-        flag(name), help=f"{text} ({unit}{_applies(meta['kinds'], everywhere)}{extra}).")]
+        flag(name), help=f"{text} ({unit}{_applies(meta['kinds'], everywhere)}{extra}){note}.")]
 
 
-def with_model_flags(kinds=KINDS, *, exclude=(), help=None):
+def with_model_flags(kinds=KINDS, *, exclude=(), help=None, note=""):
     """Give a command one flag per parameter the models of `kinds` declare (read from the
     declarations: a parameter added to a model is a flag of every command that builds it, with
-    no edit here), except `exclude`; `help` overrides a parameter's description.
+    no edit here), except `exclude`; `help` overrides a parameter's description, `note` is
+    appended to every flag's help.
 
     The command takes its other options as usual and the parameters as one keyword argument
     `values`, `{name: value or None}`. The flags come after the command's `--model` option (or
@@ -120,7 +121,8 @@ def with_model_flags(kinds=KINDS, *, exclude=(), help=None):
             raise TypeError(f"{command.__name__} needs a `values` parameter for the model flags")
         names = {n: m for n, m in declared(kinds).items() if n not in exclude}
         flags = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=None,
-                                   annotation=parameter_option(n, m, (help or {}).get(n), kinds))
+                                   annotation=parameter_option(n, m, (help or {}).get(n), kinds,
+                                                               note))
                  for n, m in names.items()]
         params = []
         for p in own.values():

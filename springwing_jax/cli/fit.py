@@ -6,15 +6,23 @@ so a parameter added to a model is a flag here with no edit): each gives a fixed
 starting value of a parameter named in `--free`.
 """
 
-import inspect
 import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from .._parameters import DRIVES as _DRIVES
 from ._app import app
-from ._common import JsonOpt, ModelOpt, StepsOpt, UserError, enable_compilation_cache, flag
+from ._common import (
+    JsonOpt,
+    ModelOpt,
+    StepsOpt,
+    UserError,
+    enable_compilation_cache,
+    flag,
+    with_model_flags,
+)
 
 
 def _rig_parameters():
@@ -125,56 +133,31 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
                err=True)
 
 
-def _register():
-    params = [
-        inspect.Parameter("measured", inspect.Parameter.POSITIONAL_OR_KEYWORD,
-                          annotation=Annotated[Path, typer.Argument(
-                              help="Analysed experiment (springwing analyze) or dimensional "
-                                   "steady-state sweep (.zarr or .nc).")]),
-        inspect.Parameter("model", inspect.Parameter.KEYWORD_ONLY, default="series",
-                          annotation=ModelOpt),
-        inspect.Parameter("free", inspect.Parameter.KEYWORD_ONLY, default="drag,loss",
-                          annotation=Annotated[str, typer.Option(
-                              help="Comma-separated parameters to fit; the others are fixed at "
-                                   "their flags' values.")]),
-        inspect.Parameter("out", inspect.Parameter.KEYWORD_ONLY, default=Path("fit"),
-                          annotation=Annotated[Path, typer.Option("--out",
-                                                                  help="Output folder.")]),
-        inspect.Parameter("compare_without", inspect.Parameter.KEYWORD_ONLY, default="auto",
-                          annotation=Annotated[str, typer.Option(
-                              help="Free parameters to drop in turn (fixed at 0) for the "
-                                   "model comparison: names, 'none', or 'auto' (every free one "
-                                   "that may be zero).")]),
-        inspect.Parameter("steps", inspect.Parameter.KEYWORD_ONLY, default=16,
-                          annotation=StepsOpt),
-        inspect.Parameter("max_steps", inspect.Parameter.KEYWORD_ONLY, default=100,
-                          annotation=Annotated[int, typer.Option(
-                              help="Levenberg-Marquardt steps at the most.")]),
-        inspect.Parameter("overwrite", inspect.Parameter.KEYWORD_ONLY, default=False,
-                          annotation=Annotated[bool, typer.Option(
-                              help="Replace an existing output.")]),
-        inspect.Parameter("as_json", inspect.Parameter.KEYWORD_ONLY, default=False,
-                          annotation=JsonOpt),
-    ]
-    rig = _rig_parameters()
-    for name, meta in rig.items():
-        params.append(inspect.Parameter(
-            name, inspect.Parameter.KEYWORD_ONLY, default=None,
-            annotation=Annotated[float | None, typer.Option(
-                flag(name), help=f"{meta['description'][0].upper()}{meta['description'][1:]} "
-                                 f"({meta['unit']}): fixed, or the start of a free one.")]))
-
-    def command(**kwargs):
-        values = {k: kwargs.pop(k) for k in rig}
-        fit_command(values=values, **kwargs)
-
-    command.__signature__ = inspect.Signature(params)
-    command.__doc__ = (
-        "Fit a rig's parameters to its measured trials: weighted least squares of the model's "
-        "exact steady-state gain and phase at each trial's fitted drive, with 95% intervals, "
-        "identifiability warnings and a model comparison. Writes fit.json, FIT.md, "
-        "fitted.toml and two figures into the --out folder.")
-    app.command("fit")(command)
-
-
-_register()
+@app.command("fit")
+@with_model_flags((("series", "dimensional"), ("parallel", "dimensional")),
+                  exclude=tuple(sorted({n for d in _DRIVES.values() for n in d})),
+                  note=": fixed, or the start of a free one")
+def fit(
+    measured: Annotated[Path, typer.Argument(
+        help="Analysed experiment (springwing analyze) or dimensional steady-state sweep "
+             "(.zarr or .nc).")],
+    model: ModelOpt = "series",
+    values: dict = None,
+    free: Annotated[str, typer.Option(
+        help="Comma-separated parameters to fit; the others are fixed at their flags' "
+             "values.")] = "drag,loss",
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("fit"),
+    compare_without: Annotated[str, typer.Option(
+        help="Free parameters to drop in turn (fixed at 0) for the model comparison: names, "
+             "'none', or 'auto' (every free one that may be zero).")] = "auto",
+    steps: StepsOpt = 16,
+    max_steps: Annotated[int, typer.Option(help="Levenberg-Marquardt steps at the most.")] = 100,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing output.")] = False,
+    as_json: JsonOpt = False,
+):
+    """Fit a rig's parameters to its measured trials: weighted least squares of the model's
+    exact steady-state gain and phase at each trial's fitted drive, with 95% intervals,
+    identifiability warnings and a model comparison. Writes fit.json, FIT.md, fitted.toml and
+    two figures into the --out folder."""
+    fit_command(measured, model, free, out, compare_without, steps, max_steps, overwrite,
+                as_json, values)
