@@ -83,6 +83,21 @@ def test_resonance_cli_against_scipy(capsys, monkeypatch):
     assert out["polyfit_peak_gain"] == pytest.approx(g_poly, rel=1e-10, abs=0)
 
 
+@pytest.mark.slow
+def test_resonance_cli_takes_the_friction(capsys):
+    """`springwing resonance --friction` searches the model with its friction: equal to the
+    public API on that model (1e-12), and not the frictionless answer."""
+    a = _analysis("resonance", params=_analysis("resonance")["params"])
+    friction = 0.1 * a["params"]["stiffness"] * math.radians(5.0)
+    out = cli_json(["resonance", *cli_flags(a["params"]), "--friction", repr(friction),
+                    "--json"], capsys)
+    assert out["converged"] is True
+    direct = sw.resonance_jit(_series_system(a["params"], frequency=1.0, friction=friction))
+    for key in ("resonant_frequency", "peak_gain", "quality_factor", "efficiency"):
+        assert out[key] == pytest.approx(float(getattr(direct, key)), rel=1e-12, abs=0), key
+    assert out["peak_gain"] < a["reference"]["peak_gain"] * (1 - 1e-3)
+
+
 def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     """Peak gain below 2: a series wing's gain tends to 1 at low frequency, so it never falls to
     half its peak below resonance; Q is NaN (null in JSON), the peak itself is still exact."""
