@@ -786,3 +786,37 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
         error_estimate=obs["error_estimate"], converged=jnp.asarray(inside),
         quality_factor_defined=jnp.asarray(defined))
     return res, branch
+
+
+def summary(branch):
+    """A flat summary of a branch (what `springwing continue --json` prints): `points`,
+    `steps`, `complete`, `folds` (a list of `{<parameter>, gain, amplitude, kind}`, `kind` one
+    of `"jump_down"`, `"jump_up"` (what a quasi-static sweep does there) or `"fold"`),
+    `jump_up_<parameter>`, `jump_down_<parameter>`, `hysteresis_width`, `peak_gain` and
+    `peak_<parameter>` (the largest gain of the stable orbits: its samples and the folds that
+    end them), `symmetry_breaking` (their parameters) and the largest `error_estimate`."""
+    name = "frequency" if branch.parameter == "frequency" else branch.parameter
+    stable = np.asarray(branch.stable)
+    gains = np.asarray(branch.gain)
+    candidates = [(float(g), float(v)) for g, v, s in zip(gains, np.asarray(branch.value),
+                                                          stable) if s and np.isfinite(g)]
+    candidates += [(float(e.gain), float(e.parameter)) for e in branch.folds
+                   if np.isfinite(float(e.gain))]
+    peak = max(candidates) if candidates else (float("nan"), float("nan"))
+    return {
+        "parameter": branch.parameter,
+        "points": int(len(gains)),
+        "steps": int(branch.steps),
+        "complete": bool(branch.complete),
+        "folds": [{name: float(e.parameter), "gain": float(e.gain),
+                   "amplitude": float(e.amplitude),
+                   "kind": f"jump_{e.jump}" if e.jump else "fold"} for e in branch.folds],
+        f"jump_up_{name}": branch.jump_up,
+        f"jump_down_{name}": branch.jump_down,
+        "hysteresis_width": branch.hysteresis_width,
+        "peak_gain": peak[0],
+        f"peak_{name}": peak[1],
+        "symmetry_breaking": [float(e.parameter) for e in branch.events
+                              if e.kind == "symmetry_breaking"],
+        "max_error_estimate": float(np.nanmax(np.asarray(branch.error_estimate))),
+    }

@@ -257,3 +257,51 @@ def line_plot(ds, var, x, out, *, sel=None):
         ax.grid(alpha=0.3)
         fig.savefig(out)
         plt.close(fig)
+
+
+def is_branch(ds):
+    """Whether `ds` is a continued branch (`springwing continue`, `Branch.to_dataset`)."""
+    return "arclength" in ds.dims and "parameter" in ds.attrs
+
+
+def branch_plot(ds, out, var=None):
+    """The response curve of a branch: `var` (the gain, or the wing amplitude of a parallel
+    system) against the continued parameter, stable orbits solid, unstable dashed, folds
+    marked, and the linear spring's curve (where the file has it) thin for comparison."""
+    name = ds.attrs["parameter"]
+    if var is None:
+        var = "gain" if np.isfinite(np.asarray(ds["gain"].values, float)).any() else (
+            "wing_amplitude")
+    if var not in ds.data_vars or "arclength" not in ds[var].dims:
+        raise PlotError(f"--var {var}: not a variable of the branch")
+    x, y = np.asarray(ds[name].values, float), np.asarray(ds[var].values, float)
+    stable = np.asarray(ds["stable"].values, bool)
+    with style.styled() as plt:
+        fig, axes = style.figure(width=style.COLUMN_WIDTH * 1.45)
+        ax = axes[0, 0]
+        if f"linear_{var}" in ds:
+            ax.plot(ds["linear_value"].values, ds[f"linear_{var}"].values, lw=0.8,
+                    color=style.OKABE_ITO[2], label="linear spring")
+        # One line per run of equal stability, each sharing its end point with the next.
+        runs = np.split(np.arange(len(x)), np.nonzero(np.diff(stable.astype(int)))[0] + 1)
+        drawn = set()
+        for run in runs:
+            ok = bool(stable[run[0]])
+            idx = np.concatenate([run, [run[-1] + 1]]) if run[-1] + 1 < len(x) else run
+            label = ("stable" if ok else "unstable") if ok not in drawn else None
+            drawn.add(ok)
+            ax.plot(x[idx], y[idx], ls="-" if ok else "--", color=style.OKABE_ITO[0],
+                    label=label)
+        folds = np.asarray(ds.attrs.get(f"fold_{name}", []), float).reshape(-1)
+        if folds.size and var == "gain":
+            ax.plot(folds, np.asarray(ds.attrs["fold_gain"], float).reshape(-1), "o",
+                    color=style.OKABE_ITO[1], label="fold")
+        elif folds.size:
+            for f in folds:
+                ax.axvline(f, color=style.OKABE_ITO[1], lw=0.6, ls=":")
+        ax.set_xlabel(axis_label(ds, name))
+        ax.set_ylabel(axis_label(ds, var))
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.savefig(out)
+        plt.close(fig)

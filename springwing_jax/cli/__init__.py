@@ -55,4 +55,14 @@ def run():
 
 
 # Command groups: each module registers its commands on `app` (one line per module).
-from . import analyses, dynamics, experiment, figures, fit, plot, point, sweep  # noqa: E402, F401
+from . import (  # noqa: E402, F401
+    analyses,
+    continuation,
+    dynamics,
+    experiment,
+    figures,
+    fit,
+    plot,
+    point,
+    sweep,
+)

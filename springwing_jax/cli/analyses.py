@@ -50,6 +50,8 @@ def resonance(
     values = _series_values(values, ("inertia", "stiffness", "drag", "loss", "motor_amplitude"),
                             ("frequency",))  # the frequency: what the search solves for
     config = solver_config(steps)
+    if values.get("cubic_stiffness", 0.0) != 0.0:
+        return _branch_resonance(values, config, as_json)
     from .. import closed_forms
     from .._exported import exported_resonance
     from .._observable import observables
@@ -69,6 +71,23 @@ def resonance(
     units = {k: o.unit for k, o in reported.items() if o.unit != "1"}
     units.update(polyfit_resonant_frequency="Hz", motor_amplitude="deg")
     emit(out, as_json, "springwing resonance: dimensional series system", units)
+
+
+def _branch_resonance(values, config, as_json):
+    """`springwing resonance` of a cubic spring: the peak of its stable branch, the jump
+    frequencies and the hysteresis width (`continuation.branch_resonance`)."""
+    from .._observable import observables
+    from .._resonance import BranchResonance, resonance
+
+    res = resonance(build_model("series", "dimensional", values), config)
+    reported = {k: o for k, o in observables(BranchResonance).items()}
+    out = {"model": "series", "motor_amplitude": values["motor_amplitude"],
+           "cubic_stiffness": values["cubic_stiffness"]}
+    out.update({k: o.dtype(getattr(res, k)).item() for k, o in reported.items()})
+    units = {k: o.unit for k, o in reported.items() if o.unit != "1"}
+    units.update(motor_amplitude="deg", cubic_stiffness="N m/rad^3")
+    emit(out, as_json, "springwing resonance: dimensional series system, cubic spring (from its "
+                       "response branch)", units)
 
 
 @app.command()

@@ -13,8 +13,12 @@ from ._common import (
 
 @app.command()
 def plot(
-    results: Annotated[Path, typer.Argument(help="Sweep results (.zarr or .nc).")],
-    var: Annotated[str, typer.Option(help="Variable to draw.")] = "efficiency",
+    results: Annotated[Path, typer.Argument(help=(
+        "Sweep results (.zarr or .nc), or a branch from `springwing continue` (.nc).")
+    )],
+    var: Annotated[str | None, typer.Option(help=(
+        "Variable to draw (default: efficiency; for a branch from `springwing continue`, the "
+        "gain, or the wing amplitude of a parallel system)."))] = None,
     x: Annotated[str, typer.Option("--x", help=(
         "Dimension on the x axis (of a line plot: a dimension or a variable)."))] = "frequency",
     y: Annotated[str | None, typer.Option("--y", help=(
@@ -26,8 +30,10 @@ def plot(
         "figure.png"),
     overwrite: Annotated[bool, typer.Option(help="Replace an existing figure.")] = False,
 ):
-    """Heatmap of a 2-D slice of sweep results (with --y), or lines of --var against --x."""
-    from ..plot import PlotError, heatmap, line_plot
+    """Heatmap of a 2-D slice of sweep results (with --y), or lines of --var against --x; the
+    response curve of a branch (stable solid, unstable dashed, folds marked, the linear
+    spring's curve for comparison)."""
+    from ..plot import PlotError, branch_plot, heatmap, is_branch, line_plot
     from ..sweep import open_results
 
     if out.suffix.lower() not in (".png", ".pdf"):
@@ -43,10 +49,12 @@ def plot(
     except Exception as err:  # noqa: BLE001 - any unreadable store
         raise UserError(f"{results}: cannot open as sweep results ({type(err).__name__})") from None
     try:
-        if y is None:
-            line_plot(ds, var, x, out, sel=sel)
+        if is_branch(ds):
+            branch_plot(ds, out, var)
+        elif y is None:
+            line_plot(ds, var or "efficiency", x, out, sel=sel)
         else:
-            heatmap(ds, var, x, y, out, sel=sel)
+            heatmap(ds, var or "efficiency", x, y, out, sel=sel)
     except PlotError as err:
         raise UserError(str(err)) from None
     typer.echo(f"wrote {out}", err=True)
