@@ -300,3 +300,67 @@ def test_resonance_of_a_folding_rig_is_the_branch(branch):
     # A linear spring keeps the existing search.
     linear = sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, np.deg2rad(30.0), 1.0)
     assert isinstance(sw.resonance(linear), sw.Resonance)
+
+
+# --- the command line -----------------------------------------------------------------------
+
+RIG_FLAGS = ["--inertia", "11.5e-3", "--stiffness", "0.416", "--drag", "1.07e-3", "--loss",
+             "0.05", "--motor-amplitude", "30", "--cubic-stiffness", "0.1"]
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--from", "0.4"], "--to is required"),
+    (["--from", "0.4", "--to", "0.4"], "--to must differ"),
+    (["--from", "0.4", "--to", "3", "--parameter", "colour"], "--parameter: 'colour'"),
+    (["--from", "0.4", "--to", "3", "--out", "branch.txt"], "must end in .nc"),
+    (["--from", "-1", "--to", "3"], "--frequency must be positive"),
+])
+def test_continue_bad_input_is_one_line(argv, fragment, capsys, tmp_path, monkeypatch):
+    from helpers import assert_one_line_error, cli
+
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli(["continue", *RIG_FLAGS, *argv], capsys)
+    assert_one_line_error(code, out, err, fragment)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_continue_refuses_an_existing_output(capsys, tmp_path):
+    from helpers import assert_one_line_error, cli
+
+    out_file = tmp_path / "branch.nc"
+    out_file.write_text("keep")
+    code, out, err = cli(["continue", *RIG_FLAGS, "--from", "0.4", "--to", "3", "--out",
+                          out_file], capsys)
+    assert_one_line_error(code, out, err, "exists (use --overwrite)")
+    assert out_file.read_text() == "keep"
+
+
+@pytest.mark.slow
+def test_continue_and_plot_end_to_end(branch, capsys, tmp_path):
+    import xarray as xr
+    from helpers import cli, cli_json
+
+    path = tmp_path / "branch.nc"
+    summary = cli_json(["continue", *RIG_FLAGS, "--from", "0.4", "--to", "3.0", "--out", path,
+                        "--json"], capsys)
+    assert [f["kind"] for f in summary["folds"]] == ["jump_down", "jump_up"]
+    assert np.isclose(summary["jump_down_frequency"], branch.jump_down, rtol=1e-12)
+    assert np.isclose(summary["jump_up_frequency"], branch.jump_up, rtol=1e-12)
+    assert summary["complete"] and summary["points"] == len(branch.value)
+    ds = xr.open_dataset(path)
+    assert ds.sizes["arclength"] == len(branch.value)
+    assert not bool(ds["stable"].all()) and "linear_gain" in ds
+    assert np.allclose(ds["gain"].values, np.asarray(branch.gain), rtol=1e-14)
+    # The linear spring's curve does not fold.
+    assert np.all(np.diff(ds["linear_value"].values) > 0)
+    ds.close()
+    png = tmp_path / "branch.png"
+    code, _, err = cli(["plot", path, "--out", png], capsys)
+    assert code == 0, err
+    assert png.stat().st_size > 10_000
+    res = cli_json(["resonance", *RIG_FLAGS, "--json"], capsys)
+    for key in ("peak_gain", "resonant_frequency", "jump_up_frequency", "jump_down_frequency",
+                "hysteresis_width"):
+        assert res[key] is not None, key
+    assert np.isclose(res["jump_down_frequency"], branch.jump_down, rtol=1e-9)
+    assert res["quality_factor"] is None and res["quality_factor_defined"] is False
