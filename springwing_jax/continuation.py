@@ -94,7 +94,8 @@ class ContinuationConfig(eqx.Module):
 class Event(eqx.Module):
     """One located event of a branch.
 
-    **Fields:** `kind` (static: `"fold"` or `"symmetry_breaking"`); `turning` (static, folds:
+    **Fields:** `kind` (static: `"fold"` or `"symmetry_breaking"`; `"peak"` for the peak of
+    `branch_resonance`); `turning` (static, folds:
     `"max"` where the parameter is largest, so a quasi-static sweep up jumps there, `"min"`
     where a sweep down does; `""` otherwise); `jump` (static, folds: `"up"` or `"down"`, the
     amplitude's jump of the sweep that leaves the branch there; `""` where no stable orbit of
@@ -247,6 +248,16 @@ def _jump(branch, direction):
 
 # ---------------------------------------------------------------------------------------------
 # The continuation proper: one jitted loop over the points of a branch.
+
+
+def _scalar(x):
+    """A float64 array that is not weakly typed: every model and span of a branch then has the
+    same avals, and the compiled corrector is reused (a weak-typed field compiles anew)."""
+    return jnp.asarray(np.asarray(x, np.float64))
+
+
+def _concrete(model):
+    return jax.tree.map(_scalar, model)
 
 
 class _Problem(eqx.Module):
@@ -531,12 +542,12 @@ def response_curve(model, parameter="frequency", span=None, *, solver=SolverConf
         raise ValueError(f"parameter: {parameter} is absent from the model (give it a value)")
     if span is None or len(span) != 2 or not all(np.isfinite(span)) or span[0] == span[1]:
         raise ValueError(f"span: expected two different finite numbers, got {span!r}")
-    model = jax.tree.map(lambda x: jnp.asarray(x, float), model)
+    model = _concrete(model)
     origin, end = float(span[0]), float(span[1])
     scale = end - origin
 
     def run(steps):
-        problem = _Problem(model, jnp.asarray(origin), jnp.asarray(scale), parameter, steps)
+        problem = _Problem(model, _scalar(origin), _scalar(scale), parameter, steps)
         c0 = _start(problem, config)
         if not bool(c0.ok):
             raise ValueError(f"span: the steady state at {parameter} = {origin:g} did not "
@@ -602,8 +613,8 @@ def orbits_at(model, branch, value, *, solver=SolverConfig(), config=Continuatio
     interpolated; no events). Empty where the branch does not reach `value`.
     """
     origin, end = branch.span
-    model = jax.tree.map(lambda x: jnp.asarray(x, float), model)
-    problem = _Problem(model, jnp.asarray(origin), jnp.asarray(end - origin), branch.parameter,
+    model = _concrete(model)
+    problem = _Problem(model, _scalar(origin), _scalar(end - origin), branch.parameter,
                        branch.steps)
     u = (float(value) - origin) / (end - origin)
     v = np.asarray(branch.value)
@@ -697,7 +708,8 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
     """The resonance of a `SeriesSpringWing` from its frequency-response branch over `span`
     times its natural frequency (its own `frequency` is ignored): `BranchResonance`.
 
-    **Returns:** `(BranchResonance, Branch)`.
+    **Returns:** `(BranchResonance, Branch, peak)`, `peak` an `Event` of kind `"peak"` (or the
+    fold it is at) with the orbit at the peak (`orbit_gain` differentiates the peak gain).
     """
     if not isinstance(system, SeriesSpringWing):
         raise TypeError(f"resonance: system must be a SeriesSpringWing, got "
@@ -706,8 +718,8 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
     branch = response_curve(system, "frequency", (span[0] * f_n, span[1] * f_n), solver=solver,
                             config=config)
     origin, end = branch.span
-    model = jax.tree.map(lambda x: jnp.asarray(x, float), system)
-    problem = _Problem(model, jnp.asarray(origin), jnp.asarray(end - origin), "frequency",
+    model = _concrete(system)
+    problem = _Problem(model, _scalar(origin), _scalar(end - origin), "frequency",
                        branch.steps)
     v, g = np.asarray(branch.value), np.asarray(branch.gain)
     stable = np.asarray(branch.stable)
@@ -729,7 +741,8 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
             fold_peak = e
     if fold_peak is not None:
         f_r, peak = float(fold_peak.parameter), float(fold_peak.gain)
-        _, obs = orbit(ys[i], f_r)
+        c, obs = orbit(ys[i], f_r)
+        point = fold_peak
     else:
         # Golden section on the gain between the neighbours of the sampled maximum.
         lo, hi = v[max(i - 1, 0)], v[min(i + 1, len(v) - 1)]
@@ -754,8 +767,12 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
                 c2 = a + invphi * (b - a)
                 g2 = gain_at(c2)
         f_r = 0.5 * (a + b)
-        _, obs = orbit(ys[i], f_r)
+        c, obs = orbit(ys[i], f_r)
         peak = float(obs["gain"])
+        point = Event(parameter=jnp.asarray(f_r), amplitude=obs["wing_amplitude"],
+                      gain=obs["gain"], arclength=jnp.asarray(float(branch.arclength[i])),
+                      eigenvalue=obs["half_map_eigenvalues"][0], phase_start=c.y[0],
+                      angle_start=c.y[1], kind="peak")
     half = 0.5 * peak
     lower, upper = [], []
     for k in range(len(v) - 1):
@@ -785,7 +802,7 @@ def branch_resonance(system, solver=SolverConfig(), config=ContinuationConfig(),
         natural_frequency=jnp.asarray(f_n), efficiency=obs["efficiency"],
         error_estimate=obs["error_estimate"], converged=jnp.asarray(inside),
         quality_factor_defined=jnp.asarray(defined))
-    return res, branch
+    return res, branch, point
 
 
 def summary(branch):
@@ -820,3 +837,76 @@ def summary(branch):
                               if e.kind == "symmetry_breaking"],
         "max_error_estimate": float(np.nanmax(np.asarray(branch.error_estimate))),
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# Derivatives of a fold by the implicit function theorem (docs/model.md §5.12).
+
+_FIELDS = ("inertia", "stiffness", "drag", "loss", "cubic_stiffness", "friction")
+
+
+def _fold_system(model, name, steps, z):
+    """The fold's extended system at `z = (tau0, p0, lambda)`: the shooting residual and
+    `det dr/dx` (zero where an eigenvalue of the half map is +1)."""
+    osc = eqx.tree_at(lambda m: getattr(m, name), model, z[2]).canonical()
+    jac, _ = residual_jacobians(osc, z[:2], steps, False, ())
+    r = residual(osc, z[:2], steps, False)
+    return jnp.concatenate([r, (jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0])[None]])
+
+
+def _ift_step(fn, model, z):
+    """`z* - F_z^-1 (F(model, z*) - F(model*, z*))`: equal to `z*`, with the implicit function
+    theorem's derivative by `model` (`F_z` taken at the frozen model: no derivative of it is
+    traced)."""
+    frozen = jax.lax.stop_gradient(model)
+    f_z = jax.jacfwd(lambda zz: fn(frozen, zz))(z)
+    f = fn(model, z)
+    return z - jnp.linalg.solve(f_z, f - fn(frozen, z))
+
+
+def fold_parameter(model, fold, parameter="frequency", steps=16):
+    """The parameter of `fold` (an `Event` of a branch of `model` continued in `parameter` at
+    `steps`) as a differentiable function of `model`'s fields: `jax.grad(lambda m:
+    fold_parameter(m, fold, ...))(model)` is the derivative of the fold's frequency by every
+    model parameter.
+
+    Its value is the located fold's; its derivative is the implicit function theorem's on the
+    extended system `(r(x, lambda), det dr/dx) = 0`: one Newton step at the root, whose
+    Jacobian is held fixed (`stop_gradient`), `z(theta) = z* - F_z^-1 (F(z*, theta) -
+    F(z*, theta*))`, so that `dz/dtheta = -F_z^-1 F_theta` exactly.
+    """
+    return _fold_point(model, fold, parameter, steps)[2]
+
+
+def _fold_point(model, fold, parameter, steps):
+    z = jnp.stack([jnp.asarray(fold.phase_start, float), jnp.asarray(fold.angle_start, float),
+                   jnp.asarray(fold.parameter, float)])
+    return _ift_step(lambda m, zz: _fold_system(m, parameter, steps, zz), model, z)
+
+
+def orbit_gain(model, point, parameter="frequency", steps=16):
+    """The kinematic gain of the orbit at `point` (an `Event`: a fold, or the `peak` of
+    `branch_resonance`) as a differentiable function of the series `model`'s fields: at a
+    fold, of the fold's orbit (the implicit function theorem on its extended system, as
+    `fold_parameter`); elsewhere, of the orbit at the point's fixed parameter. At a smooth
+    maximum of the gain along the branch the parameter's own shift changes the gain only to
+    second order, so this is the derivative of the peak gain too (`jax.jacfwd`).
+    """
+    if point.kind == "fold":
+        z = _fold_point(model, point, parameter, steps)
+    else:
+        value = jnp.asarray(point.parameter, float)
+        x = jnp.stack([jnp.asarray(point.phase_start, float),
+                       jnp.asarray(point.angle_start, float)])
+
+        def r(mm, xx):
+            mm = eqx.tree_at(lambda q: getattr(q, parameter), mm, value)
+            return residual(mm.canonical(), xx, steps, False)
+
+        z = jnp.concatenate([_ift_step(r, model, x), value[None]])
+    m = eqx.tree_at(lambda q: getattr(q, parameter), model, z[2])
+    osc = m.canonical()
+    ss = SteadyState(oscillator=osc, phase_start=z[0], angle_start=z[1],
+                     status=Status.converged, residual=jnp.zeros(()),
+                     iterations=jnp.zeros((), jnp.int32))
+    return period_observables(ss, steps).amplitude / osc.drive

@@ -129,8 +129,9 @@ def test_steady_states_against_scipy():
     """Single-valued points (series hardening and softening, parallel hardening)."""
     for point in REFERENCE["points"]:
         p, ref = point["parameters"], point["observables"]
-        res = sw.solve_point(_model(p))
-        assert bool(res.converged), p
+        res = sw.solve_point(_model(p), FLOOR)
+        # Accepted at the floor by the engine's own rule (so the floor program is the engine's).
+        assert bool(res.converged) and float(res.error_estimate) <= 2e-8, p
         for key in ("wing_amplitude", "work_aero", "work_motor_net", "work_motor_positive",
                     "work_structural") + (("gain",) if p["series"] else ()):
             assert np.isclose(float(getattr(res, key)), ref[key], rtol=RTOL, atol=0), (key, p)
@@ -300,6 +301,48 @@ def test_resonance_of_a_folding_rig_is_the_branch(branch):
     # A linear spring keeps the existing search.
     linear = sw.SeriesSpringWing(11.5e-3, 0.416, 1.07e-3, 0.1, np.deg2rad(30.0), 1.0)
     assert isinstance(sw.resonance(linear), sw.Resonance)
+
+
+@pytest.mark.slow
+def test_fold_frequency_gradient_against_finite_differences(branch):
+    """`jax.jacfwd` of the fold frequency (implicit function theorem on the extended system)
+    against central differences of the located fold of re-continued branches."""
+    import equinox as eqx
+
+    model = jax.tree.map(lambda x: jnp.asarray(x, float), RIG)
+    fold = branch.folds[0]
+    grad = jax.jacfwd(lambda m: continuation.fold_parameter(m, fold, "frequency",
+                                                            branch.steps))(model)
+    for name in ("inertia", "stiffness", "drag", "loss", "motor_amplitude", "cubic_stiffness"):
+        v = float(getattr(model, name))
+        h = 1e-4 * abs(v)
+        shifted = [continuation.response_curve(
+            eqx.tree_at(lambda m: getattr(m, name), model, jnp.asarray(v + s * h)),
+            "frequency", (0.4, 3.0)).folds[0].parameter for s in (1, -1)]
+        fd = (float(shifted[0]) - float(shifted[1])) / (2 * h)
+        # Central differences: truncation (h / v)^2 = 1e-8, the fold's location 1e-11 / h.
+        assert np.isclose(float(getattr(grad, name)), fd, rtol=1e-6), name
+
+
+@pytest.mark.slow
+def test_peak_gain_gradient_against_finite_differences():
+    import equinox as eqx
+
+    model = jax.tree.map(lambda x: jnp.asarray(x, float), RIG)
+    res, b, peak = continuation.branch_resonance(model)
+    assert peak.kind == "peak"  # this rig's stable branch peaks before its fold
+    assert np.isclose(float(continuation.orbit_gain(model, peak, "frequency", b.steps)),
+                      float(res.peak_gain), rtol=1e-12)
+    grad = jax.jacfwd(lambda m: continuation.orbit_gain(m, peak, "frequency", b.steps))(model)
+    for name in ("loss", "cubic_stiffness"):
+        v = float(getattr(model, name))
+        h = 1e-4 * abs(v)
+        gains = [float(continuation.branch_resonance(eqx.tree_at(
+            lambda m: getattr(m, name), model, jnp.asarray(v + s * h)))[0].peak_gain)
+            for s in (1, -1)]
+        # Truncation (h / v)^2 times the gain's curvature: measured 3e-7 of the derivative.
+        assert np.isclose(float(getattr(grad, name)), (gains[0] - gains[1]) / (2 * h),
+                          rtol=1e-5), name
 
 
 # --- the command line -----------------------------------------------------------------------
