@@ -74,6 +74,7 @@ nav:
       - Analysing measured trials: tutorials/measured-trials.md
       - Fitting a rig's parameters: tutorials/fitting.md
       - Transients, step response, external flow: tutorials/transients.md
+      - 'A stiffening spring: folds and hysteresis': tutorials/continuation.md
   - Guides:
       - Sweep files: sweeps.md
       - Reproducing the paper: paper.md

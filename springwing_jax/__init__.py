@@ -20,6 +20,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from . import closed_forms as closed_forms  # noqa: E402
+from . import continuation as continuation  # noqa: E402
 from . import dynamics as dynamics  # noqa: E402
 from . import physics as physics  # noqa: E402
 from ._integrate import compiler_options as compiler_options  # noqa: E402
@@ -37,6 +38,7 @@ from ._point import point_timeseries as point_timeseries  # noqa: E402
 from ._point import solve_point as solve_point  # noqa: E402
 from ._point import solve_point_jit as solve_point_jit  # noqa: E402
 from ._resonance import PAPER_FREQUENCIES as PAPER_FREQUENCIES  # noqa: E402
+from ._resonance import BranchResonance as BranchResonance  # noqa: E402
 from ._resonance import Resonance as Resonance  # noqa: E402
 from ._resonance import polyfit_resonance as polyfit_resonance  # noqa: E402
 from ._resonance import resonance as resonance  # noqa: E402

@@ -39,7 +39,7 @@ hooks = _hooks()
 REEXPORT = re.compile(r"^from (\.+[\w.]*) import (\w+) as \2\b", re.M)
 DEFINED = re.compile(r"^(?:def|class) ([A-Za-z]\w*)|^([A-Z][A-Z0-9_]*)\s*=", re.M)
 SUBPACKAGES = ("models", "sweep", "experiment", "dynamics")
-MODULES = ("physics", "closed_forms", "plot", "style")
+MODULES = ("physics", "closed_forms", "plot", "style", "continuation")
 
 
 def _module_source(dotted):

@@ -50,7 +50,9 @@ def resonance(
     values = _series_values(values, ("inertia", "stiffness", "drag", "loss", "motor_amplitude"),
                             ("frequency",))  # the frequency: what the search solves for
     config = solver_config(steps)
-    if values.get("cubic_stiffness", 0.0) != 0.0:
+    if values.get("cubic_stiffness") == 0.0:
+        del values["cubic_stiffness"]  # a linear spring: the existing search, as without it
+    if "cubic_stiffness" in values:
         return _branch_resonance(values, config, as_json)
     from .. import closed_forms
     from .._exported import exported_resonance

@@ -268,6 +268,10 @@ def parse_sweep(data, source=""):
                 f"grid.{key}: unknown parameter for a {form} {model} system "
                 f"(expected {', '.join(names + optional)})"
             )
+    if analysis in ("resonance", "resonant_step_response") and "cubic_stiffness" in grid:
+        raise SweepError(f"grid.cubic_stiffness: the {analysis} analysis's vmapped search "
+                         "assumes a single-valued response; the resonance of a cubic spring "
+                         "follows its branch (`springwing resonance`, `springwing continue`)")
     frictions = tuple(k for k in optional if k in ("friction", "reduced_friction"))
     if analysis in _NO_FRICTION and any(k in grid for k in frictions):
         key = next(k for k in frictions if k in grid)
