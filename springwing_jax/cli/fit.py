@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from .._parameters import DRIVES as _DRIVES
+from .._parameters import SIGNED as _SIGNED
 from ._app import app
 from ._common import (
     JsonOpt,
@@ -135,7 +136,9 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
 
 @app.command("fit")
 @with_model_flags((("series", "dimensional"), ("parallel", "dimensional")),
-                  exclude=tuple(sorted({n for d in _DRIVES.values() for n in d})),
+                  # The drives come from the trials; a signed parameter (the cubic stiffness)
+                  # is no rig parameter the fit can take (it fits log-parameters).
+                  exclude=tuple(sorted({n for d in _DRIVES.values() for n in d} | _SIGNED)),
                   note=": fixed, or the start of a free one")
 def fit(
     measured: Annotated[Path, typer.Argument(
