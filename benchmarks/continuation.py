@@ -90,7 +90,7 @@ def bisect_jump(freqs, ys, gains, tol=1e-8):
             a, y_a = mid, y
         else:
             b = mid
-    return (freqs[k], freqs[k + 1]), (min(a, b), max(a, b))
+    return (float(freqs[k]), float(freqs[k + 1])), (min(a, b), max(a, b))
 
 
 def main():
