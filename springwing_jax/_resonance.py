@@ -126,7 +126,7 @@ def _folds_possible(system):
         raise ValueError("cubic_stiffness: the resonance of a cubic spring follows its "
                          "response branch (springwing_jax.continuation), which needs concrete "
                          "values: call resonance outside jit and vmap")
-    return bool(np.asarray(k3) != 0)
+    return bool(np.any(np.asarray(k3) != 0))  # a batch: refused by require_point
 
 
 def resonance_and_gains(system, config=SolverConfig(), frequencies=(), *, scan_points=48,

@@ -456,19 +456,13 @@ def _half_map_eigenvalues(jac):
 # Events: regula falsi (Illinois) along the arclength from the point before the event.
 
 
-def _event_value(problem, kind, c):
-    """The function whose sign change marks the event at a corrected point `c`."""
-    if kind == "fold":
-        return c.tangent[2]
-    osc = problem.oscillator(c.y[2])
-    jac = half_period_jacobian(osc, c.y[0], c.y[1], problem.steps)
-    # det(I + DH) = det(I - J): zero where an eigenvalue of DH is -1.
+@eqx.filter_jit
+def _symmetry_value(problem, y):
+    """`det(I + DH) = det(I - J)` at the orbit `y`: zero where an eigenvalue of the half map
+    `DH` is -1 (a symmetry-breaking point)."""
+    osc = problem.oscillator(y[2])
+    jac = half_period_jacobian(osc, y[0], y[1], problem.steps)
     return (1 - jac[0, 0]) * (1 - jac[1, 1]) - jac[0, 1] * jac[1, 0]
-
-
-_symmetry_value = eqx.filter_jit(lambda problem, y: _event_value(
-    problem, "symmetry_breaking", _Corrected(y=y, tangent=y, residual=y[0], iterations=0,
-                                             ok=True)))
 
 
 def _locate(problem, config, kind, y, t, h, g0, g1):
@@ -517,7 +511,7 @@ def response_curve(model, parameter="frequency", span=None, *, solver=SolverConf
     **Arguments:**
 
     - `model`: a `SeriesSpringWing` or `ParallelSpringWing` of scalars (its own value of
-      `parameter` is ignored).
+      `parameter` is ignored), without a friction (whose sticking a branch does not check).
     - `parameter`: the name of one of its fields (`"frequency"`, `"motor_amplitude"` in rad,
       `"torque_amplitude"`, `"cubic_stiffness"`, ...).
     - `span`: `(start, end)` in the model's units; the branch starts at the engine's steady
@@ -540,6 +534,10 @@ def response_curve(model, parameter="frequency", span=None, *, solver=SolverConf
                          f"(one of {', '.join(names)})")
     if getattr(model, parameter) is None:
         raise ValueError(f"parameter: {parameter} is absent from the model (give it a value)")
+    if model.friction is not None:
+        # Along a branch the sticking conditions of docs/model.md §5.11 are not checked.
+        raise ValueError("friction: the continuation has no friction term (a branch does not "
+                         "check where the wing sticks); give the model no friction")
     if span is None or len(span) != 2 or not all(np.isfinite(span)) or span[0] == span[1]:
         raise ValueError(f"span: expected two different finite numbers, got {span!r}")
     model = _concrete(model)

@@ -117,6 +117,9 @@ def test_response_curve_bad_input():
         continuation.response_curve(RIG, "frequency", (1.0, 1.0))
     with pytest.raises(ValueError, match="friction is absent"):
         continuation.response_curve(RIG, "friction", (0.0, 1.0))
+    with pytest.raises(ValueError, match="no friction term"):
+        continuation.response_curve(sw.SeriesSpringWing(1.0, 1.0, 0.1, 0.1, 0.3, 1.0,
+                                                         friction=0.01), "frequency", (0.5, 1))
     with pytest.raises(TypeError, match="SeriesSpringWing or ParallelSpringWing"):
         continuation.response_curve(sw.NondimensionalSeries(3.0, 1.0, 0.1), "loss", (0, 1))
 
