@@ -908,3 +908,51 @@ def orbit_gain(model, point, parameter="frequency", steps=16):
                      status=Status.converged, residual=jnp.zeros(()),
                      iterations=jnp.zeros((), jnp.int32))
     return period_observables(ss, steps).amplitude / osc.drive
+
+
+def hysteresis_map(model, grid, parameter="frequency", span=None, *, solver=SolverConfig(),
+                   config=ContinuationConfig()):
+    """The folds of `model`'s branches over a grid of its other parameters: where the
+    hysteresis starts and how wide it is (e.g. over `cubic_stiffness` and `motor_amplitude`:
+    the cusp where the two folds are born).
+
+    **Arguments:** `model` (as `response_curve`'s); `grid`, `{field: 1-D values}` of two (or
+    any number of) other fields, in the model's units; `parameter` and `span`, the branch
+    continued at each grid point.
+
+    **Returns:** an `xarray.Dataset` over the grid's dimensions: `jump_up`, `jump_down`,
+    `hysteresis_width` (NaN where the branch does not fold), `folds` (their number),
+    `peak_gain` (the largest gain of the stable branch, sampled, or a fold's) and `complete`.
+    One branch per grid point (a Python loop over warm, compiled continuations).
+    """
+    import itertools
+
+    import xarray as xr
+
+    names = list(grid)
+    axes = [np.asarray(grid[n], float).reshape(-1) for n in names]
+    shape = tuple(len(a) for a in axes)
+    out = {k: np.full(shape, np.nan) for k in ("jump_up", "jump_down", "hysteresis_width",
+                                                "peak_gain")}
+    out["folds"] = np.zeros(shape, np.int32)
+    out["complete"] = np.zeros(shape, bool)
+    for index in itertools.product(*(range(n) for n in shape)):
+        m = model
+        for name, axis, k in zip(names, axes, index):
+            m = eqx.tree_at(lambda q: getattr(q, name), m, _scalar(axis[k]),
+                            is_leaf=lambda x: x is None)
+        branch = response_curve(m, parameter, span, solver=solver, config=config)
+        s = summary(branch)
+        key = "frequency" if parameter == "frequency" else parameter
+        out["jump_up"][index] = s[f"jump_up_{key}"]
+        out["jump_down"][index] = s[f"jump_down_{key}"]
+        out["hysteresis_width"][index] = s["hysteresis_width"]
+        out["peak_gain"][index] = s["peak_gain"]
+        out["folds"][index] = len(branch.folds)
+        out["complete"][index] = branch.complete
+    unit = _PARAMETER_UNITS.get(parameter, "")
+    attrs = dict(jump_up=unit, jump_down=unit, hysteresis_width=unit, peak_gain="1", folds="1",
+                 complete="1")
+    return xr.Dataset({k: (names, v, {"units": attrs[k]}) for k, v in out.items()},
+                      coords={n: a for n, a in zip(names, axes)},
+                      attrs=dict(parameter=parameter, span=np.asarray(span, float)))

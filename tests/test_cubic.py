@@ -348,6 +348,20 @@ def test_peak_gain_gradient_against_finite_differences():
                           rtol=1e-5), name
 
 
+@pytest.mark.slow
+def test_hysteresis_map_finds_where_the_folds_are_born(branch):
+    """At this stiffening the response folds above some drive: not at 10 deg, at 30 deg with
+    the branch fixture's two folds."""
+    ds = continuation.hysteresis_map(RIG, {"motor_amplitude": np.deg2rad([10.0, 30.0])},
+                                     "frequency", (0.4, 3.0))
+    assert bool(ds["complete"].all())
+    assert list(ds["folds"].values) == [0, 2]
+    assert np.isnan(ds["hysteresis_width"].values[0])
+    assert np.isclose(float(ds["hysteresis_width"].values[1]), branch.hysteresis_width,
+                      rtol=1e-9)
+    assert np.isclose(float(ds["jump_down"].values[1]), branch.jump_down, rtol=1e-12)
+
+
 # --- the command line -----------------------------------------------------------------------
 
 RIG_FLAGS = ["--inertia", "11.5e-3", "--stiffness", "0.416", "--drag", "1.07e-3", "--loss",
