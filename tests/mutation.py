@@ -63,6 +63,8 @@ FAST = [
     *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
       for test in (f"test_corner_grid_converges[{kind}]",
                    f"test_against_a_fine_fixed_resolution[grid-{kind}]")),
+    *(f"tests/test_cubic.py::test_transient_plant_is_the_canonical_equation[{series}]"
+      for series in ("True", "False")),
 ]
 
 # (name, file relative to springwing_jax/, exact old text, new text)
@@ -135,6 +137,12 @@ MUTANTS = [
     ("a gathered group's refined points not merged back", "_point.py",
      "keep = need[idx]",
      "keep = need[idx] & False"),
+    ("the cubic spring's slope without its factor 3 (variational equation)", "_canonical.py",
+     "return self.stiffness + 3 * self.cubic * d**2",
+     "return self.stiffness + self.cubic * d**2"),
+    ("the series cubic spring on the wing angle instead of the deflection", "_canonical.py",
+     "elastic = elastic + self.cubic * (m - p) ** 3",
+     "elastic = elastic - self.cubic * p**3"),
 ]
 
 
