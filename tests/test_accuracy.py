@@ -58,6 +58,7 @@ def balance(r):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.slow
 def test_corner_grid_converges(kind):
     """The 144 points of the corner grid, 104 of which failed or were wrong at a fixed 16 steps,
     all converge, with their estimates and energy balances within the accuracy; points that
@@ -75,6 +76,7 @@ def test_corner_grid_converges(kind):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.slow
 def test_domain_property(kind):
     """Random points of the whole domain (its 8 corners among them): every converged point has
     its error estimate and energy balance within the accuracy and finite observables; every
@@ -90,6 +92,7 @@ def test_domain_property(kind):
     assert ok.mean() >= 0.97, pts[~ok]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", [
     "series", pytest.param("parallel", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("which", [
@@ -113,6 +116,7 @@ def test_against_a_fine_fixed_resolution(kind, which):
     assert rel("work_aero") <= 5e-8 and rel("work_motor_positive") <= 5e-8
 
 
+@pytest.mark.slow
 def test_inaccurate_is_flagged():
     """A stiff point (gamma K_hat = 60: 128 steps needed) that its finest allowed resolution
     (64 steps) solves but cannot resolve is flagged `inaccurate` with NaN observables, beside a
@@ -190,6 +194,7 @@ def test_gradient_at_re_solved_points_against_central_differences():
     np.testing.assert_allclose(grad, fd, rtol=2e-5)
 
 
+@pytest.mark.slow
 def test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution():
     """At 8 steps per half period (refinement off), where the efficiency is 3e-8 to 3e-7 wrong,
     the error estimate predicts that error within a factor of 3 at four points near the paper's
@@ -206,6 +211,7 @@ def test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution():
     assert np.all(coarse.error_estimate <= 3 * error), (error, coarse.error_estimate)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["series", pytest.param("parallel", marks=pytest.mark.slow)])
 def test_gathered_refinement_equals_the_batch(kind):
     """`solve_gathered` (what sweep chunks run: the batch at the floor, then only the points

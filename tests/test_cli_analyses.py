@@ -42,6 +42,7 @@ def _analysis(name, **match):
     raise LookupError((name, match))
 
 
+@pytest.mark.slow
 def test_point_cli_degrees(capsys):
     """`springwing point` with the motor amplitude in DEGREES: the README's wing, vs scipy."""
     ref = next(p for p in load()["points"] if p["form"] == "dimensional"
@@ -59,6 +60,7 @@ def _series_system(params, **changes):
                                   for k, v in {**params, **changes}.items()})
 
 
+@pytest.mark.slow
 def test_resonance_cli_against_scipy(capsys, monkeypatch):
     """`springwing resonance` against scipy, equal to `resonance` (the public API) to 1e-12,
     and a second run served by its stored export."""
@@ -112,6 +114,7 @@ def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     assert out["upper_frequency"] == pytest.approx(ref["upper_frequency"], rel=LOCATION_RTOL)
 
 
+@pytest.mark.slow
 def test_optimise_cli_nondimensional_against_scipy(capsys):
     a = _analysis("optimal", form="nondimensional", kind="series", objective="efficiency")
     ref = a["reference"]

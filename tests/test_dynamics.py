@@ -38,6 +38,7 @@ def _period_harmonics(run):
     return a, b
 
 
+@pytest.mark.slow
 def test_transient_from_rest_converges_onto_the_steady_state():
     """Each period's first-harmonic amplitude, phase and net motor work tend to the shooting
     solution's; the last periods agree to 1e-8."""
@@ -94,6 +95,7 @@ def _scipy_series(amplitude, y0, t_end, *, dense=False):
                      dense_output=dense)
 
 
+@pytest.mark.slow
 def test_step_response_against_a_brute_force_count():
     """Rise periods and per-period amplitudes against a dense scipy transient: the old steady
     state is reached by a long scipy run from rest, then the amplitude is stepped, and each
@@ -221,6 +223,7 @@ def test_cli_step_bad_input_exits_2(extra, fragment, capsys):
     assert_one_line_error(*cli(STEP_FLAGS + extra, capsys), fragment)
 
 
+@pytest.mark.slow
 def test_cli_step_json_matches_the_api(capsys):
     import json
 

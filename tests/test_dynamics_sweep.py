@@ -45,6 +45,7 @@ def _point(n, k_hat):
     return sw.NondimensionalSeries(jnp.asarray(n), jnp.asarray(k_hat), jnp.asarray(0.1))
 
 
+@pytest.mark.slow
 def test_step_response_sweep_equals_the_api():
     ds = run_sweep(parse_sweep(tomllib.loads(SMALL)))
     assert bool(ds.converged.all())

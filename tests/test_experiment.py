@@ -90,6 +90,7 @@ class _Capture:
 
 
 @pytest.mark.parametrize("drive", ACCURACY)
+@pytest.mark.slow
 def test_trials_analysed_back(analysed, drive):
     amp, f = drive
     ds = analysed[2]

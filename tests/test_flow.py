@@ -7,6 +7,7 @@ import functools
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import springwing_jax as sw
 from springwing_jax import dynamics as dy
@@ -48,6 +49,7 @@ def _flow_sweep():
     return run_sweep(spec, progress=False)
 
 
+@pytest.mark.slow
 def test_zero_flow_equals_the_half_period_solve():
     r = _solved(0.0)
     p = sw.solve_point_jit(_wing())
@@ -80,6 +82,7 @@ POINT = ["point", "--inertia", 11.5e-3, "--stiffness", 0.416, "--drag", 1.07e-3,
          "--motor-amplitude", 30, "--frequency", 1]
 
 
+@pytest.mark.slow
 def test_cli_point_in_flow_matches_the_api(capsys):
     import json
 
@@ -109,6 +112,7 @@ def test_cli_flow_bad_input_exits_2(capsys):
     assert_one_line_error(code, out, err, "--flow-speed")
 
 
+@pytest.mark.slow
 def test_sweep_equals_the_point_solve():
     """Every variable of the flow sweep is `flow_steady_state` of that point (to 1e-9, or 1e-10
     absolute for the changes at U = 0, which are integration noise there: the adaptive steps of

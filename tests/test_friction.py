@@ -184,6 +184,7 @@ def test_absent_term_traces_no_friction(cls):
     assert "sign" in with_
 
 
+@pytest.mark.slow
 def test_gradient_by_friction_against_central_differences():
     """`jax.grad` of gain and efficiency by the friction (implicit function theorem, the friction
     a column of the residual's exact Jacobian) against central differences of the solve."""

@@ -126,6 +126,7 @@ def test_every_parameter_has_a_reference(group):
                                                                for n in names}
 
 
+@pytest.mark.slow
 def test_grad_against_reference_differences(group, derivatives):
     form, kind, index, names, _ = group
     for entry in _entries(form, kind):

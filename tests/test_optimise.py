@@ -32,6 +32,7 @@ def _reference(form, kind, objective):
 
 
 @pytest.mark.parametrize("objective", ["gain", "efficiency"])
+@pytest.mark.slow
 def test_optimal_reduced_stiffness_against_scipy_maximiser(objective):
     a = _reference("nondimensional", "series", objective)
     ref, p = a["reference"], a["params"]

@@ -59,6 +59,7 @@ def single_valued(results, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_png(tmp_path, capsys, results):
     fig = tmp_path / "fig.png"
     code, out, err = cli(["plot", results, *AXES, *SEL, "--out", fig], capsys)
@@ -299,6 +300,7 @@ def test_heatmap_is_labelled_from_the_declarations(tmp_path, capsys, results, la
     assert shown["colorbar"] == "efficiency (-)"
 
 
+@pytest.mark.slow
 def test_heatmap_draws_the_exact_resonance(tmp_path, capsys, results, labelled):
     """Over frequency, each motor amplitude's row carries its exact resonant frequency: the
     `resonance` of the row's wing, not the sampled peak of 5 frequencies."""

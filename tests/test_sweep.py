@@ -177,6 +177,7 @@ NEAR_ZERO = {"energy_residual": 1e-14, "residual": 1e-14, "error_estimate": 1e-1
     (1, 1, 1, 2),
     (1, 1, 2, 4),  # last point: inside the padded last chunk
 ])
+@pytest.mark.slow
 def test_values_equal_solve_point(clean_zarr, index):
     """Every stored variable equals `solve_point` at that point's parameters (rtol 1e-12)."""
     ds, _ = clean_zarr
@@ -342,6 +343,7 @@ def test_zarr_output_of_unaligned_grid(tmp_path, capsys):
     assert_same_results(ds, run_sweep(load_sweep(path), progress=False))
 
 
+@pytest.mark.slow
 def test_last_chunk_results_are_unpadded(spec):
     result = _chunks.solve_chunk(spec, 48)
     assert {len(v) for v in result.values()} == {spec.size - 48}
@@ -667,6 +669,7 @@ def test_dask_shared_scheduler_two_sweeps():
     assert_same_results(ds, run_sweep(mine, progress=False))
 
 
+@pytest.mark.slow
 def test_nondimensional_sweep_writes_zarr(tmp_path):
     """A non-dimensional grid sweeps N and K_hat as coordinates; the equal-by-construction
     outputs are not written again as data variables, and the stored values equal solve_point."""

@@ -58,6 +58,7 @@ def _timeseries(model):
 
 
 @pytest.mark.parametrize("case", CASES)
+@pytest.mark.slow
 def test_timeseries_against_scipy_trajectory(case):
     cls, series, drive = CASES[case]
     fields = {k: jnp.asarray(v) for k, v in PARAMS.items()}

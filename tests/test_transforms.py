@@ -38,6 +38,7 @@ def _python_floats(fields, i):
     return sw.SeriesSpringWing(**{k: float(fields[k][i]) for k in SERIES_FIELDS})
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop():
     """`vmap(solve_point)` over 100 points equals a Python loop of `solve_point_jit` on models
     of Python floats (one compilation for the loop: `test_jit_does_not_recompile_for_new_values`),
@@ -152,6 +153,7 @@ def test_failed_points_are_flagged_not_raised():
     assert tree_allclose(jax.tree.map(lambda x: x[~bad], r), alone, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_newton_cap_is_flagged():
     """One Newton iteration cannot reach the periodicity tolerance: flagged, not raised.
 
