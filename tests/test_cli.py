@@ -16,7 +16,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_one_line_error, cli
+from helpers import assert_one_line_error, cli, slow_except
 
 import springwing_jax as sw
 
@@ -63,7 +63,7 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("case", slow_except(CASES, ("series-dimensional",)))
 def test_point_json_equals_solve_point(capsys, case):
     model, values = CASES[case]
     form = "nondimensional" if "weis_fogh" in values else "dimensional"

@@ -100,6 +100,7 @@ def test_resonance_cli_takes_the_friction(capsys):
     assert out["peak_gain"] < a["reference"]["peak_gain"] * (1 - 1e-3)
 
 
+@pytest.mark.slow
 def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     """Peak gain below 2: a series wing's gain tends to 1 at low frequency, so it never falls to
     half its peak below resonance; Q is NaN (null in JSON), the peak itself is still exact."""

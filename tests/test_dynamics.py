@@ -322,6 +322,7 @@ def _transients_of(model, same_method):
                             run.work_motor_net[-1] - run.work_motor_net[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", slow_except(STEP_KINDS, STEP_KINDS[:1]))
 def test_fixed_step_response_against_the_adaptive_transient_and_diffrax(kind):
     """`step_response`'s fixed-step path (the engine's Dopri8 scan, `SWEEP_TRANSIENT`'s 64

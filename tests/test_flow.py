@@ -61,6 +61,7 @@ def test_zero_flow_equals_the_half_period_solve():
     assert abs(float(r.efficiency) / float(p.efficiency) - 1) < 1e-8
 
 
+@pytest.mark.slow
 def test_flow_steady_state_against_a_long_transient():
     """60 periods from rest with the flow (|rho|^60 < 1e-20) end on the shooting orbit."""
     r = _solved(0.3)
@@ -139,6 +140,7 @@ def test_sweep_equals_the_point_solve():
             assert int(ds.iterations.values[i, j]) == int(r.iterations)
 
 
+@pytest.mark.slow
 def test_zero_flow_sweep_equals_the_half_period_sweep():
     """At U = 0 the full-period flow sweep is the engine's half-period steady state point by
     point (`solve_point`, what a steady-state sweep computes; compiled once, by the first test),

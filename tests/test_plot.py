@@ -79,6 +79,7 @@ def test_pdf_of_a_slice_with_unconverged_points(tmp_path, capsys, results):
     assert data[:5] == b"%PDF-" and data.rstrip().endswith(b"%%EOF")
 
 
+@pytest.mark.slow
 def test_single_valued_extra_dimensions_need_no_sel(tmp_path, capsys, single_valued):
     fig = tmp_path / "fig.png"
     code, _, err = cli(["plot", single_valued, *AXES, "--out", fig], capsys)

@@ -130,6 +130,7 @@ def _first(fraction, level):
     return 1 + int(np.argmax(fraction >= level))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_rise_periods_where_the_threshold_decides_the_count(case):
     """Rise periods against the scipy transient's own count, on systems where a level of 50%
