@@ -12,13 +12,14 @@ from typing import Annotated
 
 import typer
 
-from .._parameters import DRIVES as _DRIVES
+from .._parameters import system_parameters
 from ._app import app
 from ._common import (
     JsonOpt,
     ModelOpt,
     StepsOpt,
     UserError,
+    declared,
     enable_compilation_cache,
     flag,
     with_model_flags,
@@ -133,10 +134,15 @@ def fit_command(measured, model, free, out, compare_without, steps, max_steps, o
                err=True)
 
 
+_DIMENSIONAL = (("series", "dimensional"), ("parallel", "dimensional"))
+"""A rig's flags: the parameters of `system_parameters`, the drives left to the trials."""
+
+
 @app.command("fit")
-@with_model_flags((("series", "dimensional"), ("parallel", "dimensional")),
-                  exclude=tuple(sorted({n for d in _DRIVES.values() for n in d})),
-                  note=": fixed, or the start of a free one")
+@with_model_flags(_DIMENSIONAL, exclude=tuple(
+    n for n in declared(_DIMENSIONAL)
+    if not any(n in system_parameters(m) for m, _ in _DIMENSIONAL)),
+    note=": fixed, or the start of a free one")
 def fit(
     measured: Annotated[Path, typer.Argument(
         help="Analysed experiment (springwing analyze) or dimensional steady-state sweep "
