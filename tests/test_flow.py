@@ -7,6 +7,7 @@ import functools
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import springwing_jax as sw
 from springwing_jax import dynamics as dy
@@ -48,6 +49,7 @@ def _flow_sweep():
     return run_sweep(spec, progress=False)
 
 
+@pytest.mark.slow
 def test_zero_flow_equals_the_half_period_solve():
     r = _solved(0.0)
     p = sw.solve_point_jit(_wing())
@@ -59,6 +61,7 @@ def test_zero_flow_equals_the_half_period_solve():
     assert abs(float(r.efficiency) / float(p.efficiency) - 1) < 1e-8
 
 
+@pytest.mark.slow
 def test_flow_steady_state_against_a_long_transient():
     """60 periods from rest with the flow (|rho|^60 < 1e-20) end on the shooting orbit."""
     r = _solved(0.3)
@@ -80,6 +83,7 @@ POINT = ["point", "--inertia", 11.5e-3, "--stiffness", 0.416, "--drag", 1.07e-3,
          "--motor-amplitude", 30, "--frequency", 1]
 
 
+@pytest.mark.slow
 def test_cli_point_in_flow_matches_the_api(capsys):
     import json
 
@@ -109,6 +113,7 @@ def test_cli_flow_bad_input_exits_2(capsys):
     assert_one_line_error(code, out, err, "--flow-speed")
 
 
+@pytest.mark.slow
 def test_sweep_equals_the_point_solve():
     """Every variable of the flow sweep is `flow_steady_state` of that point (to 1e-9, or 1e-10
     absolute for the changes at U = 0, which are integration noise there: the adaptive steps of
@@ -135,6 +140,7 @@ def test_sweep_equals_the_point_solve():
             assert int(ds.iterations.values[i, j]) == int(r.iterations)
 
 
+@pytest.mark.slow
 def test_zero_flow_sweep_equals_the_half_period_sweep():
     """At U = 0 the full-period flow sweep is the engine's half-period steady state point by
     point (`solve_point`, what a steady-state sweep computes; compiled once, by the first test),

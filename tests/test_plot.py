@@ -59,6 +59,7 @@ def single_valued(results, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_png(tmp_path, capsys, results):
     fig = tmp_path / "fig.png"
     code, out, err = cli(["plot", results, *AXES, *SEL, "--out", fig], capsys)
@@ -78,6 +79,7 @@ def test_pdf_of_a_slice_with_unconverged_points(tmp_path, capsys, results):
     assert data[:5] == b"%PDF-" and data.rstrip().endswith(b"%%EOF")
 
 
+@pytest.mark.slow
 def test_single_valued_extra_dimensions_need_no_sel(tmp_path, capsys, single_valued):
     fig = tmp_path / "fig.png"
     code, _, err = cli(["plot", single_valued, *AXES, "--out", fig], capsys)
@@ -299,6 +301,7 @@ def test_heatmap_is_labelled_from_the_declarations(tmp_path, capsys, results, la
     assert shown["colorbar"] == "efficiency (-)"
 
 
+@pytest.mark.slow
 def test_heatmap_draws_the_exact_resonance(tmp_path, capsys, results, labelled):
     """Over frequency, each motor amplitude's row carries its exact resonant frequency: the
     `resonance` of the row's wing, not the sampled peak of 5 frequencies."""
