@@ -911,7 +911,7 @@ def orbit_gain(model, point, parameter="frequency", steps=16):
 
 
 def hysteresis_map(model, grid, parameter="frequency", span=None, *, solver=SolverConfig(),
-                   config=ContinuationConfig()):
+                   config=ContinuationConfig(), progress=None):
     """The folds of `model`'s branches over a grid of its other parameters: where the
     hysteresis starts and how wide it is (e.g. over `cubic_stiffness` and `motor_amplitude`:
     the cusp where the two folds are born).
@@ -923,7 +923,8 @@ def hysteresis_map(model, grid, parameter="frequency", span=None, *, solver=Solv
     **Returns:** an `xarray.Dataset` over the grid's dimensions: `jump_up`, `jump_down`,
     `hysteresis_width` (NaN where the branch does not fold), `folds` (their number),
     `peak_gain` (the largest gain of the stable branch, sampled, or a fold's) and `complete`.
-    One branch per grid point (a Python loop over warm, compiled continuations).
+    One branch per grid point (a Python loop over warm, compiled continuations); `progress`,
+    if given, is called after each.
     """
     import itertools
 
@@ -950,6 +951,8 @@ def hysteresis_map(model, grid, parameter="frequency", span=None, *, solver=Solv
         out["peak_gain"][index] = s["peak_gain"]
         out["folds"][index] = len(branch.folds)
         out["complete"][index] = branch.complete
+        if progress is not None:
+            progress()
     unit = _PARAMETER_UNITS.get(parameter, "")
     attrs = dict(jump_up=unit, jump_down=unit, hysteresis_width=unit, peak_gain="1", folds="1",
                  complete="1")

@@ -424,3 +424,75 @@ def test_continue_and_plot_end_to_end(branch, capsys, tmp_path):
         assert res[key] is not None, key
     assert np.isclose(res["jump_down_frequency"], branch.jump_down, rtol=1e-9)
     assert res["quality_factor"] is None and res["quality_factor_defined"] is False
+
+
+# --- the hysteresis sweep analysis ---------------------------------------------------------
+
+
+def _hysteresis_file(tmp_path, body):
+    path = tmp_path / "h.toml"
+    path.write_text('analysis = "hysteresis"\nmodel = "series"\nform = "dimensional"\n' + body)
+    return path
+
+
+GRID = ("[grid]\ninertia = 11.5e-3\nstiffness = 0.416\ndrag = 1.07e-3\nloss = 0.05\n"
+        "motor_amplitude = 30.0\n")
+
+
+@pytest.mark.parametrize("body, fragment", [
+    (GRID + "cubic_stiffness = 0.1\n", "continuation: missing"),
+    (GRID + "cubic_stiffness = 0.1\n[continuation]\nfrom = 3.0\nto = 0.4\n",
+     "continuation: needs 0 < from < to"),
+    (GRID + "cubic_stiffness = 0.1\n[continuation]\nfrom = 0.4\nupto = 3.0\n",
+     "continuation.upto: unknown key"),
+    (GRID + "cubic_stiffness = 0.1\nfrequency = 1.0\n[continuation]\nfrom = 0.4\nto = 3.0\n",
+     "grid.frequency: the hysteresis analysis solves for it"),
+    (GRID + "friction = 0.001\n[continuation]\nfrom = 0.4\nto = 3.0\n",
+     "grid.friction: the hysteresis analysis has no friction term"),
+])
+def test_hysteresis_sweep_file_bad_input_is_one_line(body, fragment, tmp_path, capsys):
+    from helpers import assert_one_line_error, cli
+
+    out = tmp_path / "h.nc"
+    code, stdout, err = cli(["sweep", str(_hysteresis_file(tmp_path, body)), "--out", str(out)],
+                            capsys)
+    assert_one_line_error(code, stdout, err, fragment)
+    assert not out.exists()
+
+
+def test_continuation_table_only_for_the_hysteresis_analysis():
+    data = tomllib.loads('model = "series"\nform = "dimensional"\n' + GRID
+                         + "frequency = 1.0\n[continuation]\nfrom = 0.4\nto = 3.0\n")
+    with pytest.raises(Exception, match="continuation: only the hysteresis analysis"):
+        parse_sweep(data)
+
+
+@pytest.mark.slow
+def test_hysteresis_sweep_is_the_branch_at_each_point(branch, tmp_path, capsys):
+    """`analysis = "hysteresis"` through `springwing sweep`: at the rig's point (30 deg, in
+    degrees in the file) the branch's jumps and width, `NaN` where a weaker spring does not fold
+    (k3 = 0.02 at 10 deg), written whole with units."""
+    import xarray as xr
+    from helpers import cli
+
+    rig = REFERENCE["rig"]
+    body = (f"[grid]\ninertia = {rig['inertia']}\nstiffness = {rig['stiffness']}\n"
+            f"drag = {rig['drag']}\nloss = {rig['loss']}\n"
+            f"cubic_stiffness = [0.02, {rig['cubic']}]\n"
+            f"motor_amplitude = [10.0, {np.degrees(rig['drive'])}]\n"
+            "[continuation]\nfrom = 0.4\nto = 3.0\n")
+    out = tmp_path / "h.nc"
+    code, _, err = cli(["sweep", str(_hysteresis_file(tmp_path, body)), "--out", str(out)],
+                       capsys)
+    assert code == 0, err
+    with xr.open_dataset(out) as ds:
+        at = ds.isel(cubic_stiffness=1, motor_amplitude=1)
+        assert bool(at.converged) and int(at.folds) == 2
+        np.testing.assert_allclose(float(at.jump_up), branch.jump_up, rtol=1e-9)
+        np.testing.assert_allclose(float(at.jump_down), branch.jump_down, rtol=1e-9)
+        np.testing.assert_allclose(float(at.hysteresis_width), branch.hysteresis_width,
+                                   rtol=1e-8)
+        weak = ds.isel(cubic_stiffness=0, motor_amplitude=0)
+        assert int(weak.folds) == 0 and np.isnan(float(weak.hysteresis_width))
+        assert ds.motor_amplitude.attrs["units"] == "deg"
+        assert ds.jump_up.attrs["units"] == "Hz"

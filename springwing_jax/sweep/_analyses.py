@@ -46,6 +46,11 @@ ANALYSES = {
         model="series", form=None, result=ResonantStepResponse,
         solves_for={"nondimensional": "reduced_stiffness", "dimensional": "frequency"}),
 }
+# Branches over a grid of dimensional systems (`continuation.hysteresis_map`): not a vmapped
+# program (a branch is a loop around one), so it runs point by point, written whole at the end
+# (`sweep/_hysteresis.py`); the frequency span is the file's `[continuation]` table.
+ANALYSES["hysteresis"] = dict(model=None, form="dimensional", solves_for="frequency",
+                              result=None)
 STEP_RATIO = 1.2
 """`analysis = "step_response"` and `"resonant_step_response"`: the drive amplitude is stepped
 up 20% at drive phase 0 (fixed-step transients, `dynamics._step.SWEEP_TRANSIENT`)."""

@@ -47,7 +47,9 @@ from .._parameters import (
 from .._steady import SolverConfig
 from ._analyses import ANALYSES, solved_parameter
 
-TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output")
+MAX_BRANCHES = 10_000
+"""The most grid points of a `hysteresis` sweep: one branch each, about a second apiece."""
+TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output", "continuation")
 # The `[solver]` table takes the `SolverConfig` fields, each of its default's type.
 SOLVER_KEYS = {f.name: type(f.default) for f in dataclasses.fields(SolverConfig)}
 OUTPUT_KEYS = {"chunk_size": int}
@@ -72,6 +74,7 @@ class SweepSpec:
     chunk_size: int = DEFAULT_CHUNK
     source: str = ""
     analysis: str = "steady_state"
+    span: tuple | None = None  # the `hysteresis` analysis's frequency span (Hz)
 
     @property
     def shape(self):
@@ -91,6 +94,8 @@ class SweepSpec:
                      **{k: float(v) for k, v in self.scalars.items()}},
             "solver": dict(self.solver),
             "output": {"chunk_size": self.chunk_size},
+            **({"continuation": {"from": self.span[0], "to": self.span[1]}}
+               if self.span is not None else {}),
         }
 
 
@@ -176,7 +181,7 @@ _MAY_BE_ZERO = ("refinements",)
 
 # The analyses whose transients or orbits have no friction term (their integrations assume the
 # smooth equation): a friction key is refused there instead of being ignored.
-_NO_FRICTION = ("flow_response", "step_response", "resonant_step_response")
+_NO_FRICTION = ("flow_response", "step_response", "resonant_step_response", "hysteresis")
 
 
 def _settings(table, name, allowed):
@@ -227,6 +232,29 @@ def _flow_analysis(analysis, form, grid):
     return "flow_response"
 
 
+def _span(table, analysis):
+    """The `[continuation]` table (`from`, `to`: the frequency span in Hz) of a `hysteresis`
+    sweep; no other analysis takes one."""
+    if analysis != "hysteresis":
+        if table is not None:
+            raise SweepError(f"continuation: only the hysteresis analysis takes it, not "
+                             f"{analysis}")
+        return None
+    if not isinstance(table, dict):
+        raise SweepError("continuation: missing (a hysteresis sweep needs [continuation] with "
+                         "from and to, the frequency span in Hz)")
+    for key in table:
+        if key not in ("from", "to"):
+            raise SweepError(f"continuation.{key}: unknown key (allowed: from, to)")
+    for key in ("from", "to"):
+        if key not in table:
+            raise SweepError(f"continuation.{key}: missing")
+    low, high = (_number(f"continuation.{k}", table[k]) for k in ("from", "to"))
+    if not 0 < low < high:
+        raise SweepError(f"continuation: needs 0 < from < to, got from = {low:g}, to = {high:g}")
+    return (low, high)
+
+
 def parse_sweep(data, source=""):
     """Validate a sweep given as a dict (the parsed TOML); raise `SweepError` naming the key."""
     for key in data:
@@ -248,6 +276,9 @@ def parse_sweep(data, source=""):
         raise SweepError(f"analysis: must be one of {', '.join(ANALYSES)}, got {analysis!r}")
     analysis = _flow_analysis(analysis, form, grid)
     need = ANALYSES[analysis]
+    if need["form"] and form != need["form"] and not need["model"]:
+        raise SweepError(f"analysis: {analysis} needs form = {need['form']!r}")
+    span = _span(data.get("continuation"), analysis)
     if need["model"] and need["form"] and (model, form) != (need["model"], need["form"]):
         raise SweepError(
             f"analysis: {analysis} needs model = {need['model']!r}, form = {need['form']!r}"
@@ -296,7 +327,10 @@ def parse_sweep(data, source=""):
     output = _settings(data.get("output", {}), "output", OUTPUT_KEYS)
     default_chunk = DEFAULT_CHUNK if analysis == "steady_state" else 64
     spec = SweepSpec(model, form, axes, scalars, solver,
-                     output.get("chunk_size", default_chunk), source, analysis)
+                     output.get("chunk_size", default_chunk), source, analysis, span)
+    if analysis == "hysteresis" and spec.size > MAX_BRANCHES:
+        raise SweepError(f"grid: {spec.size} branches is more than the hysteresis analysis's "
+                         f"limit of {MAX_BRANCHES} (each is continued on its own)")
     if spec.size > MAX_POINTS:
         raise SweepError(f"grid: {spec.size} points is more than the limit of {MAX_POINTS}")
     try:

@@ -245,6 +245,15 @@ def run_sweep(spec, out=None, *, resume=False, overwrite=False, progress=None,
     log = log or _stderr
     timings = {} if timings is None else timings
     t0 = time.perf_counter()
+    if spec.analysis == "hysteresis":  # branches, not chunks (`_hysteresis.py`)
+        from ._hysteresis import run_hysteresis
+
+        if out is not None:
+            check_output(Path(out), resume=resume, overwrite=overwrite)
+        ds = run_hysteresis(spec, out, overwrite=overwrite, progress=progress, resume=resume,
+                            scheduler=scheduler, workers=workers)
+        timings["total"] = time.perf_counter() - t0
+        return (open_results(out) if open_result else None) if out is not None else ds
     todo = _chunks.chunk_starts(spec)
     bar = Progress(spec.size, len(todo), enabled=progress)
     if out is None:
