@@ -74,6 +74,7 @@ nav:
       - Analysing measured trials: tutorials/measured-trials.md
       - Fitting a rig's parameters: tutorials/fitting.md
       - Transients, step response, external flow: tutorials/transients.md
+      - Self-excited flight: tutorials/self_excited.md
   - Guides:
       - Sweep files: sweeps.md
       - Reproducing the paper: paper.md
@@ -91,6 +92,7 @@ nav:
           - One operating point: api/point.md
           - Resonance and optimal springs: api/analyses.md
           - Transients and stability: api/dynamics.md
+          - Self-excited flight: api/self-excited.md
           - Sweeps: api/sweep.md
           - Measured trials: api/experiment.md
           - Closed forms and physics: api/closed-forms.md

@@ -42,6 +42,12 @@ from ._resonance import polyfit_resonance as polyfit_resonance  # noqa: E402
 from ._resonance import resonance as resonance  # noqa: E402
 from ._resonance import resonance_jit as resonance_jit  # noqa: E402
 from ._resonance import sampled_gains as sampled_gains  # noqa: E402
+from ._onset import onset_time_to_peak as onset_time_to_peak  # noqa: E402
+from ._selfexcited import Regime as Regime  # noqa: E402
+from ._selfexcited import SelfExcitedResult as SelfExcitedResult  # noqa: E402
+from ._selfexcited import regime_name as regime_name  # noqa: E402
+from ._selfexcited import solve_self_excited as solve_self_excited  # noqa: E402
+from ._selfexcited import solve_self_excited_jit as solve_self_excited_jit  # noqa: E402
 from ._steady import SolverConfig as SolverConfig  # noqa: E402
 from ._steady import Status as Status  # noqa: E402
 from ._steady import SteadyState as SteadyState  # noqa: E402
@@ -57,6 +63,8 @@ from .dynamics import TransientConfig as TransientConfig  # noqa: E402
 from .dynamics import floquet_multipliers as floquet_multipliers  # noqa: E402
 from .dynamics import resonant_step_response as resonant_step_response  # noqa: E402
 from .dynamics import resonant_step_response_jit as resonant_step_response_jit  # noqa: E402
+from .dynamics import self_excited_regime as self_excited_regime  # noqa: E402
+from .dynamics import self_excited_regime_jit as self_excited_regime_jit  # noqa: E402
 from .dynamics import simulate as simulate  # noqa: E402
 from .dynamics import step_response as step_response  # noqa: E402
 from .dynamics import step_response_jit as step_response_jit  # noqa: E402
@@ -67,6 +75,7 @@ from .models import NondimensionalParallel as NondimensionalParallel  # noqa: E4
 from .models import NondimensionalSeries as NondimensionalSeries  # noqa: E402
 from .models import ParallelSpringWing as ParallelSpringWing  # noqa: E402
 from .models import SeriesSpringWing as SeriesSpringWing  # noqa: E402
+from .models import StretchActivation as StretchActivation  # noqa: E402
 
 try:
     __version__ = importlib.metadata.version("springwing-jax")

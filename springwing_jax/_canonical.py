@@ -18,6 +18,15 @@ reversal and, on an orbit with one reversal per half period, the wing moves one 
 it, so there `sign(p')` is the constant `direction = -sign(p0)` (`from_reversal`): the term is a
 constant torque on each half period, exact, with no smoothing.
 
+A delayed stretch activation (docs/model.md §2.6) adds an optional term too: with `feedback`
+set (a `Feedback`, `None` by default) the wing feels `-G q`, `q` the output of the two-pole
+filter `q'' + (a3 + a4) q' + a3 a4 q = a3 a4 p'` of the wing velocity (`a3 = r3 / w`,
+`a4 = r4 / w`, `G = (1 - K_r) g / (I w)`), whose two states are carried LAST in the state
+tuple (after the work states of the observables pass). Without it nothing of it is traced.
+For an autonomous (self-excited) orbit `w` is the orbit's own frequency, an unknown of the
+solve: `at_frequency` rescales the drive-phase clock (`K / nu^2`, `G / nu`, `a / nu`), so the
+structural term `gamma K p'` stays `gamma k / w` at the orbit's own `w`.
+
 Working in this form keeps every integration well scaled (one period is `2 pi` long and angles
 are O(1)) whatever the dimensional units.
 """
@@ -36,6 +45,33 @@ SHOOTING_SIZE = 4
 STATE_SIZE = 7
 # With a friction term the observables pass carries its work as one more state, last.
 WORK_FRICTION = 7
+# With a stretch-activation feedback the observables pass carries the Fourier integrals of the
+# muscle torque after the works, and both passes end with the filter's two states.
+TORQUE_SIN, TORQUE_COS = 7, 8
+FILTER_SIZE = 2
+
+
+class Feedback(eqx.Module):
+    """The canonical delayed stretch-activation feedback (docs/model.md §2.6, eq. (M32)):
+    the torque `-gain q` on the wing, `q` the response of the filter
+    `q'' + (rise + decay) q' + rise decay q = rise decay p'` to the wing velocity.
+
+    **Fields:** `gain` `G = (1 - K_r) g / (I w)`, `rise` `a3 = r3 / w`, `decay`
+    `a4 = r4 / w` (all canonical, `w` the frequency of the drive-phase clock).
+    """
+
+    gain: jnp.ndarray
+    rise: jnp.ndarray
+    decay: jnp.ndarray
+
+    def at_frequency(self, nu):
+        """The same feedback on a clock `nu` times faster: `G / nu`, `a / nu`."""
+        return Feedback(self.gain / nu, self.rise / nu, self.decay / nu)
+
+    def filter_rates(self, v, q, r):
+        """`(q', r')` of the filter states `(q, r = q')` driven by the wing velocity `v`."""
+        product = self.rise * self.decay
+        return r, product * (v - q) - (self.rise + self.decay) * r
 
 
 class CanonicalOscillator(eqx.Module):
@@ -52,6 +88,8 @@ class CanonicalOscillator(eqx.Module):
       friction term, nothing of it traced.
     - `direction`: the sign of `p'` the friction opposes, `+-1`, constant over the integrated
       half period (`from_reversal`); `None` (default) for `sign(p')` itself.
+    - `feedback`: a `Feedback` (delayed stretch activation, parallel only; its two filter
+      states carried last), or `None` (default): no such term, nothing of it traced.
     """
 
     stiffness: jnp.ndarray
@@ -61,11 +99,37 @@ class CanonicalOscillator(eqx.Module):
     series: bool = eqx.field(static=True)
     friction: jnp.ndarray | None = None
     direction: jnp.ndarray | None = None
+    feedback: Feedback | None = None
+
+    def __check_init__(self):
+        if self.feedback is not None and (self.series or self.friction is not None):
+            raise ValueError("a stretch-activation feedback needs a parallel oscillator "
+                             "without friction (docs/model.md §2.6)")
 
     @property
     def state_size(self):
-        """The number of states of the observables pass: `STATE_SIZE`, plus the friction work."""
+        """The number of states of the observables pass: `STATE_SIZE`, plus the friction work,
+        or plus the muscle torque's Fourier integrals and the filter states."""
+        if self.feedback is not None:
+            return STATE_SIZE + 2 + FILTER_SIZE
         return STATE_SIZE + (self.friction is not None)
+
+    @property
+    def shooting_size(self):
+        """The number of states of the shooting pass: `SHOOTING_SIZE`, plus the filter's."""
+        return SHOOTING_SIZE + (FILTER_SIZE if self.feedback is not None else 0)
+
+    def at_frequency(self, nu):
+        """This AUTONOMOUS oscillator (no drive) on a drive-phase clock `nu` times faster
+        (`tau' = nu tau`, the orbit's own frequency `nu` in units of the clock's): `K / nu^2`,
+        the feedback's `G / nu`, `a3 / nu`, `a4 / nu`; `gamma`, `c` (the angle scale is
+        unchanged) and the zero drive stay."""
+        return dataclasses.replace(self, stiffness=self.stiffness / nu**2,
+                                   feedback=self.feedback.at_frequency(nu))
+
+    def muscle_torque(self, sc, q):
+        """The parallel actuator's torque with a feedback: `D sin tau - G q` (canonical)."""
+        return self.drive * sc[0] - self.feedback.gain * q
 
     def from_reversal(self, p0):
         """This oscillator on the half period that starts at the velocity reversal `(p0, 0)`:
@@ -172,6 +236,8 @@ class CanonicalOscillator(eqx.Module):
 
     def rates(self, sc, y):
         """Right-hand side of the augmented state tuple: dynamics, Fourier and work integrals."""
+        if self.feedback is not None:
+            return self._rates_with_feedback(sc, y)
         p, v = y[ANGLE], y[VELOCITY]
         sin, cos = sc
         out = (v, self.acceleration(sc, p, v), p * sin, p * cos)
@@ -186,6 +252,20 @@ class CanonicalOscillator(eqx.Module):
                 # linear in the velocity, so the Runge-Kutta method keeps its order.
                 out += (self.friction_torque(v) * v,)
         return out
+
+    def _rates_with_feedback(self, sc, y):
+        """`rates` with the stretch-activation feedback: the shooting states, the works and the
+        muscle torque's Fourier integrals (observables pass), the two filter states last."""
+        p, v, q, r = y[ANGLE], y[VELOCITY], y[-2], y[-1]
+        sin, cos = sc
+        muscle = self.muscle_torque(sc, q)
+        aero = self.drag * jnp.abs(v) * v
+        acc = muscle - self.stiffness * p - self.loss * self.stiffness * v - aero
+        out = (v, acc, p * sin, p * cos)
+        if len(y) > self.shooting_size:
+            out += (self.drag * jnp.abs(v) ** 3, muscle * v, self.structural_power(sc, p, v),
+                    muscle * sin, muscle * cos)
+        return out + self.feedback.filter_rates(v, q, r)
 
     def vector_field(self, tau, y, args=None):
         """`rates` as an array function of drive phase, with the signature `diffrax.ODETerm`

@@ -11,7 +11,7 @@ import functools
 import jax.numpy as jnp
 import numpy as np
 
-from ._canonical import FOURIER_COS, FOURIER_SIN, SHOOTING_SIZE
+from ._canonical import FILTER_SIZE, FOURIER_COS, FOURIER_SIN
 from ._integrate import integrate, tableau_from_diffrax
 
 
@@ -28,7 +28,8 @@ def tableau():
     return tableau_from_diffrax(dfx.Dopri8)
 
 
-def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
+def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False,
+                filter_start=None):
     """Integrate `osc` over `[tau0, tau0 + pi]` from `(p0, 0)`.
 
     **Arguments:**
@@ -39,6 +40,8 @@ def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
     - `observables`: also integrate the work states (`osc.state_size` states instead of
       `SHOOTING_SIZE`).
     - `save_nodes`: also return the state at every node.
+    - `filter_start`: with a stretch-activation feedback, the filter states `(q0, r0)` at the
+      start (carried last in the state tuple; `_canonical.Feedback`).
 
     A friction term is integrated with the direction of travel from `(p0, 0)`
     (`CanonicalOscillator.from_reversal`).
@@ -47,9 +50,11 @@ def half_period(osc, tau0, p0, steps, *, observables=False, save_nodes=False):
     if `save_nodes`.
     """
     osc = osc.from_reversal(p0)
-    size = osc.state_size if observables else SHOOTING_SIZE
+    size = osc.state_size if observables else osc.shooting_size
     zero = jnp.zeros_like(p0)
     y0 = (p0,) + (zero,) * (size - 1)
+    if osc.feedback is not None:
+        y0 = y0[:-FILTER_SIZE] + tuple(filter_start)
     return integrate(osc.rates, tau0, y0, float(np.pi), steps, tableau(), save_nodes=save_nodes)
 
 

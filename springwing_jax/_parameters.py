@@ -14,7 +14,8 @@ from .models import (
     ParallelSpringWing,
     SeriesSpringWing,
 )
-from .models._base import parameters
+from .models._base import ParameterError, parameters
+from .models.stretch import StretchActivation
 
 _CLASSES = {
     ("series", "dimensional"): SeriesSpringWing,
@@ -42,6 +43,26 @@ FLOW = {f"flow_{name}": meta for name, meta in parameters(Flow).items()}
 `{key: {"unit", "description", "signed", ...}}`; a `signed` one may be any finite number."""
 
 UNITS.update({name: meta["unit"] for name, meta in FLOW.items()})
+
+ACTIVATION = {"feedback_gain": "gain", "time_to_peak": "time_to_peak", "rate_ratio": "rate_ratio"}
+"""The user names (CLI flags, sweep keys) of `StretchActivation`'s parameters: its `gain` is
+`feedback_gain` (`gain` names the kinematic gain among the observables)."""
+
+SELF_EXCITED = ("inertia", "stiffness", "drag", "loss", "torque_amplitude", "frequency",
+                "feedback_gain", "time_to_peak")
+"""The parameters of a system with the stretch-activation drive (a dimensional parallel one)."""
+
+SELF_EXCITED_OPTIONAL = ("rate_ratio", "sync_fraction")
+"""Its optional parameters: `rate_ratio` (default `models.stretch.RATE_RATIO`) and
+`sync_fraction` `K_r` (default 0, the asynchronous drive alone)."""
+
+_ACTIVATION_META = parameters(StretchActivation)
+UNITS.update({user: _ACTIVATION_META[name]["unit"] for user, name in ACTIVATION.items()})
+UNITS["sync_fraction"] = "1"
+NONNEGATIVE = NONNEGATIVE | {"feedback_gain", "sync_fraction"}
+
+BOUNDED = {"sync_fraction": (1.0, True), "rate_ratio": (1.0, False)}
+"""Upper bounds of parameters that have one: `(bound, whether the bound itself is allowed)`."""
 
 
 def model_class(model, form):
@@ -110,3 +131,30 @@ def system_parameters(model):
     drive = DRIVES[model]
     names = parameter_names(model, "dimensional") + optional_parameter_names(model, "dimensional")
     return tuple(n for n in names if n not in drive)
+
+
+def make_self_excited(values):
+    """A `ParallelSpringWing` with a `StretchActivation` from user-unit `values` (a dict of
+    `SELF_EXCITED` and any of `SELF_EXCITED_OPTIONAL`; arrays allowed). Raises `ValueError`
+    (a `ParameterError` naming the user's key) for a missing, unknown or invalid parameter."""
+    allowed = SELF_EXCITED + SELF_EXCITED_OPTIONAL
+    missing = [n for n in SELF_EXCITED if n not in values]
+    if missing:
+        raise ValueError(f"missing parameter {missing[0]!r} for a self-excited system")
+    unknown = [n for n in values if n not in allowed]
+    if unknown:
+        raise ValueError(f"unknown parameter {unknown[0]!r} for a self-excited system "
+                         f"(expected {', '.join(allowed)})")
+    args = {n: jnp.asarray(values[n], dtype=float) for n in allowed if n in values}
+    if "rate_ratio" not in args:
+        from .models.stretch import RATE_RATIO
+
+        args["rate_ratio"] = jnp.full_like(args["time_to_peak"], RATE_RATIO)
+    if "sync_fraction" not in args:
+        args["sync_fraction"] = jnp.zeros_like(args["time_to_peak"])
+    back = {name: user for user, name in ACTIVATION.items()}
+    try:
+        activation = StretchActivation(*(args.pop(user) for user in ACTIVATION))
+    except ParameterError as err:
+        raise ParameterError(back.get(err.name, err.name), err.problem) from None
+    return ParallelSpringWing(**args, stretch_activation=activation)

@@ -223,9 +223,16 @@ def _fastest_rate(osc, amplitude):
     """The point's fastest rate per unit drive phase: structural damping `gamma K`, the drag's
     linearisation `2 c A` at the orbit's amplitude `A`, and twice the spring's `sqrt(K)` (an
     oscillation must be resolved, not only kept stable). A Coulomb friction adds none: on each
-    half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10)."""
-    return jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
+    half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10).
+    A stretch-activation feedback adds the filter's rates `a3 + a4` and stiffens the spring by
+    at most `G a3 a4 / (a3 + a4)` (docs/model.md §5.12)."""
+    rate = jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
                        2 * jnp.sqrt(osc.stiffness))
+    if osc.feedback is not None:
+        fb = osc.feedback
+        stiffest = osc.stiffness + fb.gain * fb.rise * fb.decay / (fb.rise + fb.decay)
+        rate = jnp.maximum(rate, jnp.maximum(fb.rise + fb.decay, 2 * jnp.sqrt(stiffest)))
+    return rate
 
 
 def _substeps_needed(osc, config, result, amplitude, substeps):

@@ -105,13 +105,15 @@ def _factors(params, s):
     return osc.motor_power_factors(sc, q, dq)
 
 
-def _split_points(params, at_nodes, h):
+def _split_points(params, at_nodes, h, factors=_factors):
     """`lo <= hi` (shape `(steps, 1)`): the sign changes of the two factors in each interval
     (`h` where a factor keeps its sign), so that `P` keeps one sign on each of `[0, lo]`,
-    `[lo, hi]`, `[hi, h]`. Newton on the interpolant from linear interpolation."""
+    `[lo, hi]`, `[hi, h]`. Newton on the interpolant from linear interpolation. `factors`:
+    the two factors at local times (default `_factors`; the stretch-activation feedback's
+    are `_filtered_observables._factors`)."""
 
     def root(j):
-        factor = lambda s: _factors(params, s)[j]  # noqa: E731
+        factor = lambda s: factors(params, s)[j]  # noqa: E731
         f0, f1 = at_nodes[j][:-1, None], at_nodes[j][1:, None]
         crossing = f0 * f1 < 0
         s = jnp.where(crossing, h * f0 / jnp.where(crossing, f0 - f1, 1.0), h)
@@ -178,14 +180,15 @@ def rectified_and_net_work(osc, tau0, nodes):
     return _piecewise_works(params, at_nodes, h)
 
 
-def _piecewise_works(params, at_nodes, h):
+def _piecewise_works(params, at_nodes, h, factors=_factors):
     """`(integral max(P, 0), integral P)` over the intervals of `params`, on the same pieces and
-    Gauss nodes (one evaluation of the power per node for both)."""
-    lo, hi = _split_points(params, at_nodes, h)
+    Gauss nodes (one evaluation of the power per node for both); `factors` as for
+    `_split_points`."""
+    lo, hi = _split_points(params, at_nodes, h, factors)
     total = jnp.zeros_like(lo)
     net = jnp.zeros_like(lo)
     for s, w in _gauss_nodes(lo, hi, h):
-        f1, f2 = _factors(params, s)
+        f1, f2 = factors(params, s)
         power = f1 * f2
         total = total + w * jnp.maximum(power, 0.0)
         net = net + w * power

@@ -52,6 +52,21 @@ def residual(osc, x, steps, solve_drive):
     return residual_of_end(x, half_period(o, x[0], x[1], steps), solve_drive)
 
 
+def filtered_residual(osc, tau0, p0, filter_start, steps):
+    """The half-wave residual of an oscillator with the stretch-activation feedback
+    (`_canonical.Feedback`), relative to the start angle: the orbit's state at `tau0 + pi` is
+    minus its state at `tau0` (the system is odd, its drive odd-harmonic), so from the reversal
+    `(p0, 0)` with the filter at `filter_start = (q0, r0)` it is
+    `(p + p0, p', q + q0, r + r0) / p0` at `tau0 + pi`. The division leaves the roots of a
+    moving orbit unchanged and removes the rest state (`p0 = 0`, a root of the undivided
+    residual of an autonomous system) from among them. Shared by the forced
+    (`tau0` unknown) and the autonomous (frequency unknown) shooting (`_autonomous.py`)."""
+    y_end = half_period(osc, tau0, p0, steps, filter_start=filter_start)
+    q0, r0 = filter_start
+    return jnp.stack([y_end[ANGLE] + p0, y_end[VELOCITY], y_end[-2] + q0,
+                      y_end[-1] + r0]) / p0
+
+
 def residual_jacobians(osc, x, steps, solve_drive, fields=ALL_FIELDS):
     """`(dr/dx, {field: dr/d field})` of `residual(osc, x, ...)`, each to rounding.
 

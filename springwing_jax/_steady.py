@@ -64,6 +64,10 @@ class Status(eqx.Enumeration):
         "below the friction), or the wing reverses more than once a half stroke: the steady "
         "motion sticks for a while, and the one-reversal orbit the solver computes is not it"
     )
+    quiescent = (
+        "the rest state is stable (below the onset of self-excitation, docs/model.md §5.12): "
+        "the wing does not oscillate by itself, so there is no limit cycle to solve for"
+    )
 
 
 def status_message(code):

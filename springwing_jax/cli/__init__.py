@@ -55,4 +55,4 @@ def run():
 
 
 # Command groups: each module registers its commands on `app` (one line per module).
-from . import analyses, dynamics, experiment, figures, fit, plot, point, sweep  # noqa: E402, F401
+from . import analyses, dynamics, experiment, figures, fit, plot, point, selfexcited, sweep  # noqa: E402, F401, E501

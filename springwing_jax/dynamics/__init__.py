@@ -4,7 +4,8 @@ The steady-state engine gives each periodic orbit exactly; this package asks wha
 around it: how a wing gets onto its orbit from rest or after a change of drive
 (`simulate`, `transient`), how many wingbeats it needs to follow a step in the drive
 (`step_response`), and how stable the orbit is (`floquet_multipliers`; the largest modulus
-is `PointResult.floquet_modulus`).
+is `PointResult.floquet_modulus`), and what a blended drive's wing does where it is not
+locked to the drive (`self_excited_regime`).
 """
 
 from .._floquet import floquet_multipliers as floquet_multipliers
@@ -17,6 +18,13 @@ from ._flow_steady import FlowSteadyState as FlowSteadyState
 from ._flow_steady import flow_steady_state as flow_steady_state
 from ._flow_steady import flow_steady_state_jit as flow_steady_state_jit
 from ._plant import Flow as Flow
+from ._regime import REGIME_TRANSIENT as REGIME_TRANSIENT
+from ._regime import Motion as Motion
+from ._regime import classify_unlocked as classify_unlocked
+from ._regime import classify_unlocked_jit as classify_unlocked_jit
+from ._regime import motion_transient as motion_transient
+from ._regime import self_excited_regime as self_excited_regime
+from ._regime import self_excited_regime_jit as self_excited_regime_jit
 from ._simulate import Transient as Transient
 from ._simulate import TransientConfig as TransientConfig
 from ._simulate import simulate as simulate

@@ -20,6 +20,7 @@ from .experiment import (
 from .insects import insects
 from .nondimensional import parallel_efficiency, series_efficiency_maps, weis_fogh_diagram
 from .report import build_report as build_report
+from .selfexcited import self_excited
 from .touch import efficiency_touch
 
 FIGURES = {
@@ -32,6 +33,7 @@ FIGURES = {
     "series_efficiency_maps": series_efficiency_maps,
     "insects": insects,
     "efficiency_touch": efficiency_touch,
+    "self_excited": self_excited,
 }
 """Figure name -> function drawing it into a run `Context` (returns the paths written)."""
 

@@ -7,3 +7,4 @@ from .nondimensional import NondimensionalParallel as NondimensionalParallel
 from .nondimensional import NondimensionalSeries as NondimensionalSeries
 from .parallel import ParallelSpringWing as ParallelSpringWing
 from .series import SeriesSpringWing as SeriesSpringWing
+from .stretch import StretchActivation as StretchActivation

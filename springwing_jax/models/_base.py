@@ -69,17 +69,26 @@ def check_field(name, value, *, positive=False, nonnegative=False):
         raise ParameterError(name, f"must be non-negative, got {_show(arr, ~(arr >= 0))}")
 
 
-def require_point(model):
+def require_point(model, *, feedback=False):
     """Raise a `ParameterError` naming the first parameter of `model` that is not a scalar.
 
     The analyses solve one operating point; a batch of models is solved by mapping them over
     it (`jax.vmap`, inside which every field is a scalar again). Without this check a model of
     arrays failed deep in the solver with a broadcasting error that named no field.
     """
-    for name in parameters(model):
-        if getattr(model, name) is None:  # an optional term that is absent
+    activation = getattr(model, "stretch_activation", None)
+    if activation is not None and not feedback:
+        raise ParameterError("stretch_activation", "is solved by solve_self_excited (a model "
+                                                   "with the asynchronous drive, docs/model.md "
+                                                   "§2.6), not by this analysis")
+    fields = [(name, getattr(model, name)) for name in parameters(model)]
+    if activation is not None:
+        fields += [(name, getattr(activation, name)) for name in parameters(activation)]
+        fields += [("sync_fraction", model.sync_fraction)]
+    for name, value in fields:
+        if value is None:  # an optional term that is absent
             continue
-        shape = jnp.shape(getattr(model, name))
+        shape = jnp.shape(value)
         if shape != ():
             raise ParameterError(name, f"has shape {shape}: an analysis takes one operating "
                                        f"point (scalar fields); map it over a batch of models "

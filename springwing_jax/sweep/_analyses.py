@@ -19,12 +19,22 @@ from .._optimise import (
     minimum_gradient_stiffness,
     optimal_stiffness,
 )
-from .._parameters import make_model, model_class
+from .._parameters import (
+    SELF_EXCITED,
+    SELF_EXCITED_OPTIONAL,
+    make_model,
+    make_self_excited,
+    model_class,
+    optional_parameter_names,
+    parameter_names,
+)
 from .._point import PointResult
 from .._resonance import Resonance, resonance
+from .._selfexcited import SelfExcitedResult
 from .._steady import SolverConfig
 from ..dynamics import Flow, FlowSteadyState, StepResponse, flow_steady_state, step_response
 from ..dynamics._flow_steady import _ATOL, _RTOL
+from ..dynamics._regime import REGIME_TRANSIENT, self_excited_regime
 from ..dynamics._step import SWEEP_TRANSIENT, ResonantStepResponse, resonant_step_response
 
 ANALYSES = {
@@ -45,6 +55,12 @@ ANALYSES = {
     "resonant_step_response": dict(
         model="series", form=None, result=ResonantStepResponse,
         solves_for={"nondimensional": "reduced_stiffness", "dimensional": "frequency"}),
+    # A dimensional parallel system with the stretch-activation drive (docs/model.md §2.6):
+    # its own parameter set (`_parameters.SELF_EXCITED`), the regime of every point
+    # (`dynamics.self_excited_regime`: orbits, and transients where none is locked).
+    "self_excited": dict(model="parallel", form="dimensional", solves_for=None,
+                         result=SelfExcitedResult, parameters=SELF_EXCITED,
+                         optional=SELF_EXCITED_OPTIONAL),
 }
 STEP_RATIO = 1.2
 """`analysis = "step_response"` and `"resonant_step_response"`: the drive amplitude is stepped
@@ -53,9 +69,22 @@ up 20% at drive phase 0 (fixed-step transients, `dynamics._step.SWEEP_TRANSIENT`
 _ENGINE = "Dormand-Prince 8 (diffrax.Dopri8 tableau), fixed steps per half period"
 
 
+def analysis_parameters(analysis, model, form):
+    """`(required, optional)`: the parameters a sweep of `analysis` over a `(model, form)`
+    system takes (the model's own, or the analysis's where it declares them)."""
+    need = ANALYSES[analysis]
+    if "parameters" in need:
+        return tuple(need["parameters"]), tuple(need["optional"])
+    return parameter_names(model, form), optional_parameter_names(model, form)
+
+
 def integrator(analysis):
     """The methods an analysis integrates with, in words: the sweep Dataset's `integrator`
     attribute."""
+    if analysis == "self_excited":
+        return (f"orbits: {_ENGINE} (autonomous shooting at K_r = 0, forced with the filter "
+                f"states above); unlocked points: Dormand-Prince 8, "
+                f"{REGIME_TRANSIENT.steps_per_period} fixed steps per drive period")
     if analysis == "flow_response":
         return (f"diffrax.Dopri8, adaptive (rtol {_RTOL:g}, atol {_ATOL:g}), full periods with "
                 f"and without the flow; started from the orbit without flow by {_ENGINE}")
@@ -97,6 +126,12 @@ def analysis_solver(analysis, model, form, solver_items):
             flow = Flow(values.pop("flow_speed"), values.pop("flow_radius"))
             return jax.vmap(lambda s, f: flow_steady_state(s, f, config=config))(
                 make_model(model, form, values), flow)
+
+        return run
+    if analysis == "self_excited":
+        @jax.jit
+        def run(values):
+            return jax.vmap(lambda s: self_excited_regime(s, config))(make_self_excited(values))
 
         return run
     if analysis == "step_response":

@@ -23,10 +23,10 @@ from .. import __version__
 from .._exported import _source_hash
 from .._integrate import compiler_options
 from .._observable import as_array
-from .._parameters import FLOW, make_model, optional_parameter_names, parameter_names
+from .._parameters import FLOW, make_model
 from .._point import solve_gathered
 from .._steady import SolverConfig
-from ._analyses import analysis_solver, solved_parameter, variables
+from ._analyses import analysis_parameters, analysis_solver, solved_parameter, variables
 
 
 def output_variables(spec):
@@ -61,7 +61,7 @@ def chunk_solver(model, form, solver_items):
 
 def _solver(spec, exported=True):
     # The optional parameters the grid gives (a friction): inputs of the exported function.
-    optional = tuple(n for n in optional_parameter_names(spec.model, spec.form)
+    optional = tuple(n for n in analysis_parameters(spec.analysis, spec.model, spec.form)[1]
                      if n in spec.axes or n in spec.scalars)
     key = (spec.analysis, spec.model, spec.form, tuple(sorted(spec.solver.items())),
            spec.chunk_size, optional)
@@ -117,7 +117,7 @@ def compiled_chunk(analysis, model, form, solver_items, chunk_size, optional=())
     try:
         exported = jax.export.deserialize(path.read_bytes())
     except Exception:  # noqa: BLE001 - missing, stale or corrupt: trace again
-        inputs = parameter_names(model, form) + optional + (
+        inputs = analysis_parameters(analysis, model, form)[0] + optional + (
             tuple(FLOW) if analysis == "flow_response" else ())
         shapes = {n: jax.ShapeDtypeStruct((chunk_size,), np.float64)
                   for n in inputs if n != solved_parameter(analysis, form)}

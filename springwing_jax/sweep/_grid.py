@@ -36,15 +36,14 @@ from pathlib import Path
 import numpy as np
 
 from .._parameters import (
+    BOUNDED,
     FLOW,
     FORMS,
     MODELS,
     NONNEGATIVE,
-    optional_parameter_names,
-    parameter_names,
 )
 from .._steady import SolverConfig
-from ._analyses import ANALYSES, solved_parameter
+from ._analyses import ANALYSES, analysis_parameters, solved_parameter
 
 TOP_KEYS = ("model", "form", "analysis", "grid", "solver", "output")
 # The `[solver]` table takes the `SolverConfig` fields, each of its default's type.
@@ -169,6 +168,12 @@ def _check_values(key, arr):
     if np.any(bad):
         what = "positive" if positive else "non-negative"
         raise SweepError(f"grid.{key}: values must be {what}, got {float(arr[bad][0])!r}")
+    if key in BOUNDED:
+        bound, inclusive = BOUNDED[key]
+        bad = ~(arr <= bound) if inclusive else ~(arr < bound)
+        if np.any(bad):
+            what = f"at most {bound:g}" if inclusive else f"below {bound:g}"
+            raise SweepError(f"grid.{key}: values must be {what}, got {float(arr[bad][0])!r}")
 
 
 _MAY_BE_ZERO = ("refinements",)
@@ -254,9 +259,9 @@ def parse_sweep(data, source=""):
     if need["model"] and model != need["model"]:
         raise SweepError(f"analysis: {analysis} needs model = {need['model']!r}")
     solved = solved_parameter(analysis, form)
-    names = tuple(n for n in parameter_names(model, form) if n != solved)
+    required, optional = analysis_parameters(analysis, model, form)
+    names = tuple(n for n in required if n != solved)
     names += tuple(FLOW) if analysis == "flow_response" else ()
-    optional = optional_parameter_names(model, form)
     if solved in grid:
         raise SweepError(
             f"grid.{solved}: the {analysis} analysis solves for it; remove it"
