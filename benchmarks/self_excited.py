@@ -1,5 +1,5 @@
-"""The synchronous-asynchronous map: 100 x 100 `(K_r, t0 / T_n)` points of `sweeps/self_excited.toml`
-against the method of the authors' public code, timed in the same run.
+"""The synchronous-asynchronous map: the 100 x 100 `(K_r, t0 / T_n)` points of
+`sweeps/self_excited.toml` against the method of the authors' public code, timed in one run.
 
     python -m benchmarks.self_excited [--quick] [--out benchmarks/results_self_excited.json]
 

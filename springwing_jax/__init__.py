@@ -25,6 +25,7 @@ from . import physics as physics  # noqa: E402
 from ._integrate import compiler_options as compiler_options  # noqa: E402
 from ._observable import Observable as Observable  # noqa: E402
 from ._observable import observables as observables  # noqa: E402
+from ._onset import onset_time_to_peak as onset_time_to_peak  # noqa: E402
 from ._optimise import MinimumGradient as MinimumGradient  # noqa: E402
 from ._optimise import StiffnessOptimum as StiffnessOptimum  # noqa: E402
 from ._optimise import efficiency_gradient as efficiency_gradient  # noqa: E402
@@ -42,7 +43,6 @@ from ._resonance import polyfit_resonance as polyfit_resonance  # noqa: E402
 from ._resonance import resonance as resonance  # noqa: E402
 from ._resonance import resonance_jit as resonance_jit  # noqa: E402
 from ._resonance import sampled_gains as sampled_gains  # noqa: E402
-from ._onset import onset_time_to_peak as onset_time_to_peak  # noqa: E402
 from ._selfexcited import Regime as Regime  # noqa: E402
 from ._selfexcited import SelfExcitedResult as SelfExcitedResult  # noqa: E402
 from ._selfexcited import regime_name as regime_name  # noqa: E402

@@ -26,7 +26,6 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ._canonical import CanonicalOscillator
 from ._integrate import Refined

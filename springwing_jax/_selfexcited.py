@@ -50,9 +50,9 @@ class SelfExcitedResult(eqx.Module):
 
     On an orbit (`self_excited`, `entrained`) every quantity is that of the exact periodic
     orbit over one of its periods. A `quiescent` point reports zero amplitude, power and works
-    (NaN wingbeat frequency). An `unlocked` point reports, from `solve_self_excited`, NaN observables;
-    `self_excited_regime` fills its frequency, amplitude and spread from a transient. Each
-    field's unit and description are its `observable(...)` metadata.
+    (NaN wingbeat frequency). An `unlocked` point reports, from `solve_self_excited`, NaN
+    observables; `self_excited_regime` fills its frequency, amplitude and spread from a
+    transient. Each field's unit and description are its `observable(...)` metadata.
     """
 
     regime: Regime = observable("1", "regime of the motion: 0 quiescent, 1 self_excited, "

@@ -42,6 +42,7 @@ def _analysis(name, **match):
     raise LookupError((name, match))
 
 
+@pytest.mark.slow
 def test_point_cli_degrees(capsys):
     """`springwing point` with the motor amplitude in DEGREES: the README's wing, vs scipy."""
     ref = next(p for p in load()["points"] if p["form"] == "dimensional"
@@ -59,6 +60,7 @@ def _series_system(params, **changes):
                                   for k, v in {**params, **changes}.items()})
 
 
+@pytest.mark.slow
 def test_resonance_cli_against_scipy(capsys, monkeypatch):
     """`springwing resonance` against scipy, equal to `resonance` (the public API) to 1e-12,
     and a second run served by its stored export."""
@@ -83,6 +85,21 @@ def test_resonance_cli_against_scipy(capsys, monkeypatch):
     assert out["polyfit_peak_gain"] == pytest.approx(g_poly, rel=1e-10, abs=0)
 
 
+@pytest.mark.slow
+def test_resonance_cli_takes_the_friction(capsys):
+    """`springwing resonance --friction` searches the model with its friction: equal to the
+    public API on that model (1e-12), and not the frictionless answer."""
+    a = _analysis("resonance", params=_analysis("resonance")["params"])
+    friction = 0.1 * a["params"]["stiffness"] * math.radians(5.0)
+    out = cli_json(["resonance", *cli_flags(a["params"]), "--friction", repr(friction),
+                    "--json"], capsys)
+    assert out["converged"] is True
+    direct = sw.resonance_jit(_series_system(a["params"], frequency=1.0, friction=friction))
+    for key in ("resonant_frequency", "peak_gain", "quality_factor", "efficiency"):
+        assert out[key] == pytest.approx(float(getattr(direct, key)), rel=1e-12, abs=0), key
+    assert out["peak_gain"] < a["reference"]["peak_gain"] * (1 - 1e-3)
+
+
 def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     """Peak gain below 2: a series wing's gain tends to 1 at low frequency, so it never falls to
     half its peak below resonance; Q is NaN (null in JSON), the peak itself is still exact."""
@@ -97,6 +114,7 @@ def test_resonance_without_lower_half_maximum_has_no_q(capsys):
     assert out["upper_frequency"] == pytest.approx(ref["upper_frequency"], rel=LOCATION_RTOL)
 
 
+@pytest.mark.slow
 def test_optimise_cli_nondimensional_against_scipy(capsys):
     a = _analysis("optimal", form="nondimensional", kind="series", objective="efficiency")
     ref = a["reference"]

@@ -8,66 +8,74 @@ import typer
 
 from ._app import app
 from ._common import (
-    DragOpt,
-    F,
-    InertiaOpt,
     JsonOpt,
-    StiffnessOpt,
     StepsOpt,
     UserError,
     enable_compilation_cache,
+    parameter_option,
     print_table,
     solver_config,
     to_json,
+    with_model_flags,
 )
 
+PARALLEL = (("parallel", "dimensional"),)
 
-def _values(inertia, stiffness, drag, loss, feedback_gain, time_to_peak, rate_ratio,
-            sync_fraction, torque_amplitude, frequency):
+
+def _activation_option(user, help=None):
+    """The flag of a stretch-activation parameter, from `StretchActivation`'s declaration (its
+    `gain` is the flag `--feedback-gain`)."""
+    from .._parameters import ACTIVATION
+    from ..models._base import parameters
+    from ..models.stretch import StretchActivation
+
+    meta = dict(parameters(StretchActivation)[ACTIVATION[user]], kinds=list(PARALLEL))
+    return parameter_option(user, meta, help, PARALLEL)
+
+
+def _values(values, feedback_gain, time_to_peak, rate_ratio, sync_fraction):
     """The parameters of the system from the flags (user units), naming what is missing. At
     `K_r = 0` the synchronous flags may be given and have no effect; left out, they are
     placeholders (1 N m at the natural frequency) and `frequency_ratio` is not reported."""
-    flags = dict(inertia=inertia, stiffness=stiffness, drag=drag, feedback_gain=feedback_gain,
-                 time_to_peak=time_to_peak)
+    flags = dict(inertia=values["inertia"], stiffness=values["stiffness"], drag=values["drag"],
+                 feedback_gain=feedback_gain, time_to_peak=time_to_peak)
     for key, value in flags.items():
         if value is None:
             raise UserError(f"--{key.replace('_', '-')} is required")
     kr = 0.0 if sync_fraction is None else sync_fraction
+    torque_amplitude, frequency = values["torque_amplitude"], values["frequency"]
     if kr != 0:
         for key, value in (("torque_amplitude", torque_amplitude), ("frequency", frequency)):
             if value is None:
                 raise UserError(f"--{key.replace('_', '-')} is required with --sync-fraction "
                                 f"above 0 (the synchronous drive)")
-    values = dict(flags, loss=0.0 if loss is None else loss)
+    out = dict(flags, loss=0.0 if values["loss"] is None else values["loss"])
     placeholder = frequency is None
-    if placeholder and inertia > 0 and stiffness > 0:
-        frequency = math.sqrt(stiffness / inertia) / (2 * math.pi)
-    values.update(torque_amplitude=1.0 if torque_amplitude is None else torque_amplitude,
-                  frequency=1.0 if frequency is None else frequency, sync_fraction=kr)
+    if placeholder and flags["inertia"] > 0 and flags["stiffness"] > 0:
+        frequency = math.sqrt(flags["stiffness"] / flags["inertia"]) / (2 * math.pi)
+    out.update(torque_amplitude=1.0 if torque_amplitude is None else torque_amplitude,
+               frequency=1.0 if frequency is None else frequency, sync_fraction=kr)
     if rate_ratio is not None:
-        values["rate_ratio"] = rate_ratio
-    return values, placeholder
+        out["rate_ratio"] = rate_ratio
+    return out, placeholder
 
 
 @app.command("self-excited")
+@with_model_flags(PARALLEL, exclude=("friction",),
+                  help={"loss": "Structural loss factor gamma; default 0",
+                        "torque_amplitude": "Synchronous torque amplitude T0; no effect at "
+                                            "K_r = 0",
+                        "frequency": "Synchronous drive frequency f_s; no effect at K_r = 0"})
 def self_excited(
-    inertia: InertiaOpt = None,
-    stiffness: StiffnessOpt = None,
-    drag: DragOpt = None,
-    loss: Annotated[F, typer.Option(help="Structural loss factor gamma (-); default 0.")] = None,
-    feedback_gain: Annotated[F, typer.Option(
-        help="Stretch-activation feedback gain g (N m s/rad).")] = None,
-    time_to_peak: Annotated[F, typer.Option(
-        help="Time to peak t0 of the stretch-activation kernel (s).")] = None,
-    rate_ratio: Annotated[F, typer.Option(
-        help="Decay-to-rise rate ratio rho of the kernel, in (0, 1); default 0.62.")] = None,
-    sync_fraction: Annotated[F, typer.Option(
-        help="Synchronous share K_r of the drive, in [0, 1]; default 0 (asynchronous).")]
+    values: dict = None,
+    feedback_gain: _activation_option("feedback_gain") = None,
+    time_to_peak: _activation_option("time_to_peak") = None,
+    rate_ratio: _activation_option(
+        "rate_ratio", "Decay-to-rise rate ratio rho of the kernel, in (0, 1); default 0.62")
     = None,
-    torque_amplitude: Annotated[F, typer.Option(
-        help="Synchronous torque amplitude T0 (N m); no effect at K_r = 0.")] = None,
-    frequency: Annotated[F, typer.Option(
-        help="Synchronous drive frequency f_s (Hz); no effect at K_r = 0.")] = None,
+    sync_fraction: Annotated[float | None, typer.Option(
+        help="Synchronous share K_r of the drive, in [0, 1] (-); default 0 (asynchronous).")]
+    = None,
     steps: StepsOpt = 16,
     adaptive: Annotated[bool, typer.Option(
         "--adaptive", help="Classify an unlocked point from an adaptive diffrax transient "
@@ -78,8 +86,8 @@ def self_excited(
     limit cycle (emergent frequency, amplitude, muscle power, stability) or a quiescent wing;
     at K_r > 0 the orbit locked to the synchronous drive, or, where none is stable, the
     unlocked motion's dominant frequency and amplitude spread from a transient."""
-    values, placeholder = _values(inertia, stiffness, drag, loss, feedback_gain, time_to_peak,
-                                  rate_ratio, sync_fraction, torque_amplitude, frequency)
+    values, placeholder = _values(values, feedback_gain, time_to_peak, rate_ratio,
+                                  sync_fraction)
     from .._parameters import make_self_excited
     from ..models import ParameterError
 
