@@ -73,6 +73,8 @@ def _their_method(fields):
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks.self_excited")
     p.add_argument("--quick", action="store_true", help="a 12 x 12 map and 4 baseline points")
+    p.add_argument("--baseline-points", type=int, default=None,
+                   help="points of the map run by their method (default 16; 4 with --quick)")
     p.add_argument("--out", type=Path, default=HERE / "results_self_excited.json")
     args = p.parse_args(argv)
     data = tomllib.loads(SWEEP.read_text())
@@ -97,10 +99,16 @@ def main(argv=None):
     out["converged"] = int(np.sum(ds.converged.values))
 
     # 2. their method on a few points of the map, warm, extrapolated
-    n = 4 if args.quick else 16
+    n = args.baseline_points or (4 if args.quick else 16)
     rng = np.random.default_rng(3)
     kr_axis, t0_axis = spec.axes["sync_fraction"], spec.axes["time_to_peak"]
-    pick = (rng.integers(0, kr_axis.size, n), rng.integers(0, t0_axis.size, n))
+    # half of them self-excited points (K_r = 0 above the onset: the frequency is the
+    # mechanics'), half anywhere on the map
+    moving = np.nonzero(regime[0] == 1)[0]
+    rows = np.concatenate([np.zeros(n // 2, int), rng.integers(0, kr_axis.size, n - n // 2)])
+    cols = np.concatenate([rng.choice(moving, n // 2), rng.integers(0, t0_axis.size,
+                                                                    n - n // 2)])
+    pick = (rows, cols)
     fields = {k: np.full(n, v) for k, v in spec.scalars.items()}
     fields.update(sync_fraction=kr_axis[pick[0]], time_to_peak=t0_axis[pick[1]])
     batch = jax.jit(jax.vmap(lambda f: _their_method(f)))
@@ -115,9 +123,16 @@ def main(argv=None):
     out["baseline_per_point_s"] = per_point
     out["baseline_map_s"] = per_point * spec.size
     exact = ds.wingbeat_frequency.values[pick]
-    locked = np.isin(regime[pick], (1, 2))
-    err = np.abs(np.asarray(freq) - exact)[locked & np.isfinite(exact)]
+    amplitude = ds.wing_amplitude.values[pick]
+    selfex = (regime[pick] == 1) & np.isfinite(exact)
+    err = np.abs(np.asarray(freq) - exact)[selfex]
+    out["baseline_self_excited_points"] = int(selfex.sum())
     out["baseline_frequency_error_hz_max"] = float(err.max()) if err.size else None
+    out["baseline_frequency_error_relative_max"] = (
+        float(np.max(err / exact[selfex])) if err.size else None)
+    # their amplitude (half the range) is not the first harmonic: reported for information
+    out["baseline_amplitude_over_first_harmonic"] = [
+        float(a) for a in (np.asarray(amp) / amplitude)[selfex]]
     out["speedup"] = out["baseline_map_s"] / out["engine_run_s"]
     text = json.dumps(out, indent=1)
     print(text)

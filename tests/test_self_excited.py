@@ -60,19 +60,41 @@ def _batch(rows):
     return make_self_excited({k: np.array([r[k] for r in rows], float) for k in keys})
 
 
-_solve = jax.jit(jax.vmap(sw.solve_self_excited))
+# One compiled program for the default tier's points: the autonomous branch over a batch of
+# fixed size (the reference points, then the onset's), so that it compiles once.
+_BATCH = 16
+_solve = jax.jit(jax.vmap(lambda m: sw.solve_self_excited(m, branch="autonomous")))
+ONSET_EPS = (-1e-3, 1e-4, 4e-4, 1.6e-3)
+
+
+def _row(loss, time_to_peak, gain=GAIN, rate_ratio=0.62):
+    return dict(HAWKMOTH, loss=loss, torque_amplitude=T0, frequency=FS, feedback_gain=gain,
+                time_to_peak=time_to_peak, rate_ratio=rate_ratio, sync_fraction=0.0)
 
 
 @pytest.fixture(scope="module")
-def reference_points():
-    rows, refs = [], []
-    for point in FIXTURE["points"]:
-        p = point["inputs"]
-        rows.append(dict(HAWKMOTH, loss=p["loss"], torque_amplitude=T0, frequency=FS,
-                         feedback_gain=p["gain"], time_to_peak=p["time_to_peak"],
-                         rate_ratio=p["rate_ratio"], sync_fraction=0.0))
-        refs.append(point)
-    return _solve(_batch(rows)), refs
+def solved():
+    refs = FIXTURE["points"]
+    t_on = float(sw.onset_time_to_peak(_model()))
+    rows = [_row(p["inputs"]["loss"], p["inputs"]["time_to_peak"], p["inputs"]["gain"],
+                 p["inputs"]["rate_ratio"]) for p in refs]
+    rows += [_row(0.0, t_on * (1 + e)) for e in ONSET_EPS]
+    assert len(rows) <= _BATCH
+    rows += [rows[-1]] * (_BATCH - len(rows))
+    return jax.device_get(_solve(_batch(rows))), refs
+
+
+@pytest.fixture(scope="module")
+def reference_points(solved):
+    result, refs = solved
+    return jax.tree.map(lambda x: x[:len(refs)], result), refs
+
+
+@pytest.fixture(scope="module")
+def onset_points(solved):
+    result, refs = solved
+    n = len(refs)
+    return jax.tree.map(lambda x: x[n:n + len(ONSET_EPS)], result)
 
 
 def test_emergent_frequency_and_amplitude_match_the_settled_transients(reference_points):
@@ -118,6 +140,7 @@ def test_the_orbit_reports_its_state(reference_points):
         assert np.isclose(float(result.onset_time_to_peak[i]), on["time_to_peak"], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_floquet_multipliers_obey_liouville():
     """The product of the four multipliers (the trivial one included) is Liouville's
     `exp(-integral trace)`."""
@@ -145,17 +168,14 @@ def test_onset_is_the_root_of_the_characteristic_polynomial():
             assert np.isclose(float(onset_closed_form(model)), float(t0), rtol=1e-12)
 
 
-def test_amplitude_grows_from_zero_at_the_onset():
+def test_amplitude_grows_from_zero_at_the_onset(onset_points):
     """Just below the onset the wing is quiescent; just above it the amplitude grows from zero
     like the square root of the distance (a supercritical Hopf bifurcation)."""
-    t_on = float(sw.onset_time_to_peak(_model()))
-    eps = np.array([-1e-3, 1e-4, 4e-4, 1.6e-3])
-    rows = [dict(HAWKMOTH, loss=0.0, torque_amplitude=T0, frequency=FS, feedback_gain=GAIN,
-                 time_to_peak=t_on * (1 + e), sync_fraction=0.0) for e in eps]
-    result = _solve(_batch(rows))
+    result = onset_points
     regime = np.asarray(as_array(result.regime))
     assert regime[0] == 0 and np.all(regime[1:] == 1)  # quiescent, then self_excited
     assert float(result.wing_amplitude[0]) == 0.0 and float(result.mean_power[0]) == 0.0
+    assert np.isnan(float(result.wingbeat_frequency[0])) and bool(result.converged[0])
     a = np.asarray(result.wing_amplitude)[1:]
     assert np.all(a > 0) and a[0] < 0.01
     # quadrupling the distance doubles the amplitude, to first order
@@ -165,6 +185,7 @@ def test_amplitude_grows_from_zero_at_the_onset():
     assert abs(float(result.wingbeat_frequency[1]) - float(f_on)) < 1e-3 * float(f_on)
 
 
+@pytest.mark.slow
 def test_sync_fraction_one_is_the_parallel_model():
     """`K_r = 1` is today's parallel model: the feedback's gain is zero, its filter decoupled.
     The wing's observables agree to round-off (the shooting has two more unknowns, so the
@@ -194,9 +215,11 @@ def blended():
                          frequency=r["frequency"], feedback_gain=r["gain"],
                          time_to_peak=r["time_to_peak"], rate_ratio=r["rate_ratio"],
                          sync_fraction=r["sync_fraction"]) for r in rows])
-    return jax.jit(jax.vmap(self_excited_regime))(model), FIXTURE["blended"]
+    run = jax.jit(jax.vmap(lambda m: self_excited_regime(m, branch="forced")))
+    return run(model), FIXTURE["blended"]
 
 
+@pytest.mark.slow
 def test_blended_points_are_classified_as_a_long_transient_shows_them(blended):
     result, refs = blended
     regime = np.asarray(as_array(result.regime))
@@ -220,6 +243,7 @@ def test_blended_points_are_classified_as_a_long_transient_shows_them(blended):
             assert float(result.amplitude_spread[i]) > 0.05
 
 
+@pytest.mark.slow
 def test_gradients_match_finite_differences():
     """`jax.grad` of the emergent frequency and muscle power (implicit-function theorem at the
     autonomous orbit) against central differences, by gain, time to peak, inertia, stiffness,
@@ -266,6 +290,7 @@ def test_parameters_are_validated_naming_the_field():
                                feedback_gain=-1.0, time_to_peak=0.01))
 
 
+@pytest.mark.slow
 def test_cli_self_excited(capsys):
     argv = ["self-excited", "--inertia", HAWKMOTH["inertia"], "--stiffness",
             HAWKMOTH["stiffness"], "--drag", HAWKMOTH["drag"], "--feedback-gain", GAIN,
@@ -286,3 +311,48 @@ def test_cli_self_excited(capsys):
     assert code == 2 and "--torque-amplitude is required" in err
     code, _, err = cli(argv[:-1] + ["--rate-ratio", "1.5"], capsys)
     assert code == 2 and err.count("\n") == 1 and "--rate-ratio must be below 1" in err
+
+
+def test_sweep_file_and_figure_share_the_grid_and_keys_are_validated():
+    """The shipped map's grid is the figure's; the analysis takes the stretch activation's keys
+    and refuses out-of-range values and a friction, naming the key."""
+    import tomllib
+
+    from springwing_jax.figures.selfexcited import HAWKMOTH as FIG
+    from springwing_jax.figures.selfexcited import grid
+    from springwing_jax.sweep import SweepError, load_sweep, parse_sweep
+
+    path = os.path.join(HERE, "..", "sweeps", "self_excited.toml")
+    spec = load_sweep(path)
+    kr, t0 = grid(False)
+    assert spec.analysis == "self_excited" and spec.size == 10_000
+    assert np.allclose(spec.axes["sync_fraction"], kr, rtol=1e-12)
+    assert np.allclose(spec.axes["time_to_peak"], t0, rtol=1e-12)
+    for key, value in FIG.items():
+        assert np.isclose(spec.scalars[key], value, rtol=1e-12), key
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    for key, value, message in (("sync_fraction", 1.5, "at most 1"),
+                                ("rate_ratio", 1.0, "below 1"),
+                                ("time_to_peak", -1.0, "positive"),
+                                ("friction", 0.1, "unknown parameter")):
+        bad = dict(data, grid=dict(data["grid"], **{key: value}))
+        with pytest.raises(SweepError, match=f"grid.{key}: .*{message}"):
+            parse_sweep(bad)
+
+
+@pytest.mark.slow
+def test_the_map_sweep_and_its_figure(tmp_path):
+    """A small map through the sweep machinery, and the figure drawn from it (quick grid)."""
+    import xarray as xr
+
+    from springwing_jax.figures import make_all
+
+    written = make_all(tmp_path, quick=True, only=["self_excited"], stream=False)
+    assert {p.suffix for p in written["self_excited"]} == {".png", ".pdf", ".nc"}
+    with xr.open_dataset(tmp_path / "self_excited.nc") as ds:
+        regime = ds.regime.values
+        assert set(np.unique(regime)) >= {0, 1, 2}
+        assert np.all(ds.frequency_ratio.values[regime == 2] == 1.0)
+        assert np.all(ds.mean_power.values[regime == 0] == 0.0)
+        assert bool(np.all(ds.converged.values[regime != 3]))
