@@ -170,7 +170,8 @@ def test_onset_is_the_root_of_the_characteristic_polynomial():
 
 def test_amplitude_grows_from_zero_at_the_onset(onset_points):
     """Just below the onset the wing is quiescent; just above it the amplitude grows from zero
-    like the square root of the distance (a supercritical Hopf bifurcation)."""
+    in proportion to the distance (a supercritical Hopf bifurcation whose nonlinearity, the
+    drag, is homogeneous of degree 2: its damping grows with the amplitude itself)."""
     result = onset_points
     regime = np.asarray(as_array(result.regime))
     assert regime[0] == 0 and np.all(regime[1:] == 1)  # quiescent, then self_excited
@@ -178,8 +179,8 @@ def test_amplitude_grows_from_zero_at_the_onset(onset_points):
     assert np.isnan(float(result.wingbeat_frequency[0])) and bool(result.converged[0])
     a = np.asarray(result.wing_amplitude)[1:]
     assert np.all(a > 0) and a[0] < 0.01
-    # quadrupling the distance doubles the amplitude, to first order
-    assert np.allclose(a[1:] / a[:-1], 2.0, rtol=0.02)
+    # quadrupling the distance quadruples the amplitude, to first order
+    assert np.allclose(a[1:] / a[:-1], 4.0, rtol=0.01)
     # and the emergent frequency tends to the onset's
     _, f_on = onset(_model())
     assert abs(float(result.wingbeat_frequency[1]) - float(f_on)) < 1e-3 * float(f_on)
