@@ -26,6 +26,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.flatten_util import ravel_pytree
 
 from ._canonical import CanonicalOscillator
 from ._integrate import Refined
@@ -227,11 +228,19 @@ def _shoot_jvp(config, autonomous, primals, tangents):
     dosc = tangents[0]
     x, aux = _shoot(osc, substeps, x0, config, autonomous)
     steps = _resolution(config, substeps)
+    # Both Jacobians from the primal alone (the oscillator's fields flattened to one vector),
+    # so that the tangent is a matrix-vector product: reverse mode transposes that, not an
+    # integration.
+    fields, static = eqx.partition(osc, eqx.is_inexact_array)
+    theta, unravel = ravel_pytree(fields)
+    dtheta, _ = ravel_pytree(eqx.filter(dosc, eqx.is_inexact_array))
     jac = jax.jacfwd(lambda xx: _residual(osc, xx, steps, autonomous))(x)
-    _, dr = jax.jvp(lambda o: _residual(o, x, steps, autonomous), (osc,), (dosc,))
-    finite = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dr))
+    columns = jax.jacfwd(lambda th: _residual(eqx.combine(unravel(th), static), x, steps,
+                                              autonomous))(theta)
+    finite = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(columns))
     jac = jnp.where(finite, jac, jnp.eye(jac.shape[0], dtype=jac.dtype))
-    dx = -jnp.linalg.solve(jac, jnp.where(finite, dr, 0.0))
+    columns = jnp.where(finite, columns, 0.0)
+    dx = -jnp.linalg.solve(jac, columns @ dtheta)
     return (x, aux), (dx, jax.tree.map(_zero_tangent, aux))
 
 

@@ -255,17 +255,22 @@ def test_gradients_match_finite_differences():
 
     def outputs(x):
         values = dict(base, **dict(zip(names, x)))
-        r = sw.solve_self_excited(make_self_excited(values))
+        r = sw.solve_self_excited(make_self_excited(values), branch="autonomous")
         return jnp.stack([r.wingbeat_frequency, r.mean_power])
 
     x0 = jnp.array([base[n] for n in names])
     jac = jax.jit(jax.jacrev(outputs))(x0)
     f = jax.jit(outputs)
+    y0 = np.asarray(f(x0))
     for j in range(len(names)):
         h = 1e-5 * x0[j]
         e = jnp.zeros_like(x0).at[j].set(h)
         fd = (f(x0 + e) - f(x0 - e)) / (2 * h)
-        assert np.allclose(np.asarray(jac[:, j]), np.asarray(fd), rtol=2e-6, atol=0), names[j]
+        # relative to the outputs' own scale over the parameter's (the frequency does not
+        # depend on the drag at all: the drag only scales the orbit)
+        scale = np.abs(y0) / float(x0[j])
+        error = np.abs(np.asarray(jac[:, j] - fd))
+        assert np.all(error <= 2e-6 * np.abs(np.asarray(fd)) + 1e-9 * scale), (names[j], jac, fd)
 
 
 def test_parameters_are_validated_naming_the_field():

@@ -107,7 +107,7 @@ def _update(tr, tau, p, v):
     """The tracker after one drive period's samples `(tau, p, v)` (both ends included; the
     first sample is the stroboscope's)."""
     mask, when, peak = _reversals(tau, p, v)
-    n = jnp.sum(mask)
+    n = jnp.sum(mask.astype(p.dtype))
     first = jnp.min(jnp.where(mask, when, jnp.inf))
     last = jnp.max(jnp.where(mask, when, -jnp.inf))
     strobe = jnp.stack([jnp.minimum(tr.strobe[0], p[0]), jnp.maximum(tr.strobe[1], p[0]),
