@@ -46,6 +46,9 @@ PLOTTED = {
     "efficiency_touch": {"k_star": ("weis_fogh",),
                          "one_minus_efficiency": ("weis_fogh", "side", "offset"),
                          "scan_spring_torque": ("weis_fogh", "scan_k")},
+    "self_excited": {"mean_power": ("sync_fraction", "time_to_peak"),
+                     "frequency_ratio": ("sync_fraction", "time_to_peak"),
+                     "regime": ("sync_fraction", "time_to_peak")},
 }
 
 

@@ -50,7 +50,7 @@ def self_excited(ctx):
     with style.styled():
         import matplotlib.colors as mcolors
 
-        fig, axes = style.figure(1, 2, width=style.PAGE_WIDTH, aspect=0.42)
+        fig, axes = style.figure(1, 2, width=style.PAGE_WIDTH, aspect=0.62)
         x, y = np.meshgrid(kr, ratio, indexing="ij")
         shown = np.where(power > 0, power, np.nan)
         positive = shown[np.isfinite(shown)]
