@@ -31,7 +31,7 @@ from jax.flatten_util import ravel_pytree
 from ._canonical import CanonicalOscillator
 from ._integrate import Refined
 from ._residual import filtered_residual
-from ._steady import SolverConfig, Status, _broyden, _zero_tangent
+from ._steady import SolverConfig, Status, _broyden, _small_inverse, _zero_tangent
 
 
 class FilteredOrbit(eqx.Module):
@@ -240,7 +240,7 @@ def _shoot_jvp(config, autonomous, primals, tangents):
     finite = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(columns))
     jac = jnp.where(finite, jac, jnp.eye(jac.shape[0], dtype=jac.dtype))
     columns = jnp.where(finite, columns, 0.0)
-    dx = -jnp.linalg.solve(jac, columns @ dtheta)
+    dx = -_small_inverse(jac) @ (columns @ dtheta)
     return (x, aux), (dx, jax.tree.map(_zero_tangent, aux))
 
 

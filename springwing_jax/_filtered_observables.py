@@ -176,7 +176,7 @@ def multipliers(jac, autonomous):
     an autonomous orbit the trivial one (along the flow, 1 on an exact orbit) is moved last.
     **Returns:** `(multipliers, trivial)`, `trivial` the one moved last (NaN for a forced
     orbit)."""
-    rho = jnp.linalg.eigvals(jac) ** 2
+    rho = _eigenvalues4(jac) ** 2
     if autonomous:
         k = jnp.argmin(jnp.abs(rho - jnp.ones_like(rho)))
         trivial = rho[k]
@@ -186,6 +186,36 @@ def multipliers(jac, autonomous):
         others = rho
     order = jnp.argsort(-jnp.where(jnp.isnan(others), -1.0, jnp.abs(others)))
     return others[order], trivial
+
+
+def _eigenvalues4(jac, iterations=200):
+    """The four eigenvalues of a real 4 x 4 matrix, without LAPACK (not safe to call from a
+    sweep's two solver threads at once): the characteristic polynomial by Faddeev-LeVerrier
+    and its roots by the Durand-Kerner iteration (simultaneous Newton, complex, from points on
+    a circle that bounds them)."""
+    eye = jnp.eye(4, dtype=jac.dtype)
+    coeffs = [jnp.ones((), jac.dtype)]
+    mk = jnp.zeros_like(jac)
+    for k in range(1, 5):
+        mk = jac @ mk + coeffs[-1] * eye
+        coeffs.append(-jnp.trace(jac @ mk) / k)
+    c = [jax.lax.complex(x, jnp.zeros_like(x)) for x in coeffs]  # z^4 + c1 z^3 + ... + c4
+
+    def poly(z):
+        out = c[0] * jnp.ones_like(z)
+        for ck in c[1:]:
+            out = out * z + ck
+        return out
+
+    bound = 1 + jnp.max(jnp.abs(jnp.stack(coeffs[1:])))
+    seed = jnp.asarray([(0.4 + 0.9j) ** k for k in range(4)])
+    z0 = seed * jax.lax.complex(bound, jnp.zeros_like(bound))
+
+    def step(_, z):
+        diff = z[:, None] - z[None, :] + jnp.eye(4, dtype=z.dtype)
+        return z - poly(z) / jnp.prod(diff, axis=1)
+
+    return jax.lax.fori_loop(0, iterations, step, z0)
 
 
 def floquet_modulus(rho):

@@ -344,3 +344,46 @@ def solve_self_excited(model: ParallelSpringWing, config: SolverConfig = SolverC
 def solve_self_excited_jit(model, config=SolverConfig(), *, branch=None):
     """`solve_self_excited` compiled by `jit_twin` (the model's Python numbers traced)."""
     return solve_self_excited(model, config, branch=branch)
+
+
+def solve_self_excited_gathered(model: ParallelSpringWing,
+                                config: SolverConfig = SolverConfig(), *,
+                                group: int = 8) -> SelfExcitedResult:
+    """`jax.vmap(solve_self_excited)` over a batch, with the refinement (docs/model.md §5.10)
+    run only on the points that need it, as `solve_gathered` does for `solve_point`: the batch
+    is solved at the floor (`refinements=0`), the points flagged `inaccurate` there are gathered
+    in groups of `group` (fixed shapes: one compiled program) and re-solved with `config`'s
+    refinements, so that the fast filters of a few points (a short time to peak) do not refine
+    the whole batch. Each point's result is the one `solve_self_excited(point, config)` gives.
+
+    **Arguments:** `model`, a model whose fields are 1-D arrays of one length; `config`;
+    `group` (static). Not for `jax.grad` (a `while_loop`)."""
+    if not refines(config):
+        return jax.vmap(lambda m: solve_self_excited(m, config))(model)
+    if not isinstance(group, int) or group < 1:
+        raise ValueError(f"group must be a positive integer, got {group!r}")
+    import dataclasses
+
+    floor = dataclasses.replace(config, refinements=0)
+    result = jax.vmap(lambda m: solve_self_excited(m, floor))(model)
+    need = result.status == Status.inaccurate
+    n = need.shape[0]
+    padded = -(-n // group) * group
+    order = jnp.argsort(jnp.where(need, 0, 1), stable=True)
+    order = jnp.concatenate([order, jnp.full(padded - n, order[0])]).astype(jnp.int32)
+    groups = ((jnp.sum(need.astype(jnp.int32)) + group - 1) // group).astype(jnp.int32)
+
+    def body(carry):
+        k, out = carry
+        idx = jax.lax.dynamic_slice(order, (k * group,), (group,))
+        take = lambda a: a[idx]  # noqa: E731
+        fine = jax.vmap(lambda m: solve_self_excited(m, config))(jax.tree.map(take, model))
+        keep = need[idx]
+        merged = jax.tree.map(
+            lambda a, b: jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b),
+            fine, jax.tree.map(take, out))
+        return k + 1, jax.tree.map(lambda o, v: o.at[idx].set(v), out, merged)
+
+    _, out = jax.lax.while_loop(lambda c: c[0] < groups, body, (jnp.zeros((), jnp.int32),
+                                                                 result))
+    return out

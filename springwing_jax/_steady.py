@@ -249,6 +249,8 @@ def _small_inverse(m):
     if n == 2:
         a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
         return jnp.stack([jnp.stack([d, -b]), jnp.stack([-c, a])]) / (a * d - b * c)
+    if n == 4:
+        return _inverse4(m)
     if n != 3:
         return jnp.linalg.inv(m)
     cof = [[m[(i + 1) % 3, (j + 1) % 3] * m[(i + 2) % 3, (j + 2) % 3]
@@ -257,6 +259,21 @@ def _small_inverse(m):
     det = m[0, 0] * cof[0][0] + m[0, 1] * cof[0][1] + m[0, 2] * cof[0][2]
     # The inverse is the transposed cofactor matrix over the determinant.
     return jnp.stack([jnp.stack([cof[j][i] for j in range(3)]) for i in range(3)]) / det
+
+
+def _inverse4(m):
+    """The inverse of a 4 x 4 matrix by its 2 x 2 blocks (Schur complement) in elementwise
+    arithmetic: LAPACK, which `jnp.linalg.inv` calls, is not safe to call from the two solver
+    threads of a sweep at once (the stretch activation's shooting has four unknowns)."""
+    a, b, c, d = m[:2, :2], m[:2, 2:], m[2:, :2], m[2:, 2:]
+    ai = _small_inverse(a)
+    schur = d - c @ ai @ b
+    si = _small_inverse(schur)
+    top_right = -ai @ b @ si
+    bottom_left = -si @ c @ ai
+    top_left = ai - top_right @ c @ ai
+    return jnp.concatenate([jnp.concatenate([top_left, top_right], axis=1),
+                            jnp.concatenate([bottom_left, si], axis=1)], axis=0)
 
 
 def _dot(a, b):

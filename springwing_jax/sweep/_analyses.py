@@ -30,11 +30,11 @@ from .._parameters import (
 )
 from .._point import PointResult
 from .._resonance import Resonance, resonance
-from .._selfexcited import SelfExcitedResult
+from .._selfexcited import SelfExcitedResult, solve_self_excited_gathered
 from .._steady import SolverConfig
 from ..dynamics import Flow, FlowSteadyState, StepResponse, flow_steady_state, step_response
 from ..dynamics._flow_steady import _ATOL, _RTOL
-from ..dynamics._regime import REGIME_TRANSIENT, self_excited_regime
+from ..dynamics._regime import REGIME_TRANSIENT, classify_unlocked
 from ..dynamics._step import SWEEP_TRANSIENT, ResonantStepResponse, resonant_step_response
 
 ANALYSES = {
@@ -131,7 +131,11 @@ def analysis_solver(analysis, model, form, solver_items):
     if analysis == "self_excited":
         @jax.jit
         def run(values):
-            return jax.vmap(lambda s: self_excited_regime(s, config))(make_self_excited(values))
+            # the orbits with the refinement run on the gathered points that need it, then
+            # the transients of the points left without an orbit
+            systems = make_self_excited(values)
+            orbits = solve_self_excited_gathered(systems, config)
+            return jax.vmap(lambda s, r: classify_unlocked(s, r))(systems, orbits)
 
         return run
     if analysis == "step_response":
