@@ -47,6 +47,7 @@ from ._selfexcited import Regime as Regime  # noqa: E402
 from ._selfexcited import SelfExcitedResult as SelfExcitedResult  # noqa: E402
 from ._selfexcited import regime_name as regime_name  # noqa: E402
 from ._selfexcited import solve_self_excited as solve_self_excited  # noqa: E402
+from ._selfexcited import solve_self_excited_gathered as solve_self_excited_gathered  # noqa: E402,E501
 from ._selfexcited import solve_self_excited_jit as solve_self_excited_jit  # noqa: E402
 from ._steady import SolverConfig as SolverConfig  # noqa: E402
 from ._steady import Status as Status  # noqa: E402
