@@ -38,8 +38,8 @@ T0 = 1.2202e-3
 FS = 25.0
 
 # The target: the emergent frequency and amplitude to 1e-6 of the settled transient.
-# Measured (docs/model.md §7): within 2e-11 (frequency) and 2e-9 (amplitude), the reference's
-# own error (a second run at rtol 1e-13) below 1e-10.
+# Measured (docs/model.md §7): 4e-12 (frequency), 9e-12 (amplitude), 1.3e-11 (mean power),
+# 1.6e-9 (efficiency); the reference's own error (a second run at rtol 1e-13) below 3e-11.
 RTOL = 1e-6
 # The muscle's mean power and efficiency (the rectified work) to the same accuracy.
 WORK_RTOL = 1e-6
