@@ -36,7 +36,9 @@ def grid(quick):
 
 def self_excited(ctx):
     """Mean muscle power and `f / f_s` over `K_r` x `t0 / T_n`, the locking boundary drawn
-    (the edge of the `entrained` region) and the onset of self-excitation at `K_r = 0`."""
+    (the edge of the `entrained` region) and the onset of self-excitation at `K_r = 0`. The
+    unlocked points have no orbit, so no power (white in panel a); panel b shows their mean
+    wingbeat frequency from the transient; the quiescent ones are grey."""
     kr, t0 = grid(ctx.quick)
     spec = dict(HAWKMOTH, sync_fraction=kr.tolist(), time_to_peak=t0.tolist())
     ds = ctx.step(f"self-excited map, {kr.size} x {t0.size} points (sweep analysis "
@@ -73,7 +75,7 @@ def self_excited(ctx):
             ax.set_yscale("log")
             ax.set_xlabel(style.label("synchronous share $K_r$"))
             ax.set_ylabel(style.label("time to peak $t_0 / T_n$"))
-        axes[0, 0].set_title("a) power (grey: quiescent; black: locking boundary)")
+        axes[0, 0].set_title("a) power (white: unlocked, no orbit; black: locking boundary)")
         axes[0, 1].set_title(f"b) frequency (dashed: onset {onset:.4g} $T_n$ at $K_r$ = 0)")
         paths = save_figure(ctx, "self_excited", fig)
     out = ds.reset_coords(drop=False).load()
