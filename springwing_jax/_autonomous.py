@@ -1,4 +1,4 @@
-"""Shooting for the oscillator with the stretch-activation feedback (docs/model.md §5.12):
+"""Shooting for the oscillator with the stretch-activation feedback (docs/model.md §5.13):
 the orbit locked to a drive, and the autonomous (self-excited) orbit whose frequency is unknown.
 
 The sibling of `_steady.py`'s forced shooting, sharing its pieces: the half-period flow
@@ -136,7 +136,7 @@ def rest_damping(osc, iterations=60):
     """`(nu, d)`: the describing-function frequency of the autonomous oscillator (clock units)
     and the net linear damping there, `d = gamma K + G_f a3 a4 nu (a3 a4 - nu^2) / D`,
     `D = (a3^2 + nu^2)(a4^2 + nu^2)` (canonical torque per unit velocity): the rest state is
-    stable where `d > 0` and self-excites where `d < 0` (docs/model.md eq. (M33)).
+    stable where `d > 0` and self-excites where `d < 0` (docs/model.md eq. (M37)).
 
     `nu` solves the real part of the impedance (`_autonomous_real_part`), bracketed in
     `[0, sqrt(K + G_f a3 a4 / (a3 + a4))]` (the feedback's stiffness is at most
@@ -269,7 +269,7 @@ def solve_autonomous(osc, config=SolverConfig(), *, substeps=None, x0=None):
     `FilteredOrbit` whose `frequency` is the emergent frequency in units of the oscillator's
     clock. Where the describing-function estimate says the rest state is stable the status is
     `quiescent` (the supercritical onset: the drag only grows with amplitude, so no cycle
-    coexists with a stable rest state; docs/model.md §5.12). `x0` (optional) restarts from
+    coexists with a stable rest state; docs/model.md §5.13). `x0` (optional) restarts from
     the unknowns of an earlier solve of the same oscillator (`FilteredOrbit.unknowns`)."""
     (ref, nu_ref, amp_ref), start, oscillating = autonomous_start(osc)
     if x0 is not None:

@@ -18,7 +18,7 @@ reversal and, on an orbit with one reversal per half period, the wing moves one 
 it, so there `sign(p')` is the constant `direction = -sign(p0)` (`from_reversal`): the term is a
 constant torque on each half period, exact, with no smoothing.
 
-A delayed stretch activation (docs/model.md §2.6) adds an optional term too: with `feedback`
+A delayed stretch activation (docs/model.md §2.7) adds an optional term too: with `feedback`
 set (a `Feedback`, `None` by default) the wing feels `-G q`, `q` the output of the two-pole
 filter `q'' + (a3 + a4) q' + a3 a4 q = a3 a4 p'` of the wing velocity (`a3 = r3 / w`,
 `a4 = r4 / w`, `G = (1 - K_r) g / (I w)`), whose two states are carried LAST in the state
@@ -52,7 +52,7 @@ FILTER_SIZE = 2
 
 
 class Feedback(eqx.Module):
-    """The canonical delayed stretch-activation feedback (docs/model.md §2.6, eq. (M32)):
+    """The canonical delayed stretch-activation feedback (docs/model.md §2.7, eq. (M36)):
     the torque `-gain q` on the wing, `q` the response of the filter
     `q'' + (rise + decay) q' + rise decay q = rise decay p'` to the wing velocity.
 
@@ -104,7 +104,7 @@ class CanonicalOscillator(eqx.Module):
     def __check_init__(self):
         if self.feedback is not None and (self.series or self.friction is not None):
             raise ValueError("a stretch-activation feedback needs a parallel oscillator "
-                             "without friction (docs/model.md §2.6)")
+                             "without friction (docs/model.md §2.7)")
 
     @property
     def state_size(self):

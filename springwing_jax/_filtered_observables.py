@@ -1,5 +1,5 @@
 """Observables of a periodic orbit with the stretch-activation feedback, in canonical units
-(docs/model.md §4, §5.12): the first harmonics of the wing angle and of the muscle torque, the
+(docs/model.md §4, §5.13): the first harmonics of the wing angle and of the muscle torque, the
 works (the muscle's rectified work on its own quadrature), the error estimate, and the orbit's
 Floquet multipliers from the 4 x 4 half-period Jacobian.
 

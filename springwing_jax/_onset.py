@@ -1,7 +1,7 @@
 """The onset of self-excitation: where the rest state of the asynchronous drive loses its
-stability (a Hopf bifurcation; docs/model.md §5.12, eq. (M34)).
+stability (a Hopf bifurcation; docs/model.md §5.13, eq. (M38)).
 
-At rest the quadratic drag vanishes to first order, so the linearisation of eq. (M32) without
+At rest the quadratic drag vanishes to first order, so the linearisation of eq. (M36) without
 the synchronous drive is
 
     (I s^2 + (gamma k / w) s + k)(s + r3)(s + r4) + g' r3 r4 s = 0,    g' = (1 - K_r) g,
@@ -89,7 +89,7 @@ def onset(model):
 def onset_time_to_peak(model):
     """The time to peak (s) at which the rest state of `model`'s asynchronous drive (gain
     `(1 - K_r) g`) loses its stability: the Hopf point of the characteristic polynomial
-    (docs/model.md eq. (M34)); NaN where there is none. `model` is a `ParallelSpringWing` with a
+    (docs/model.md eq. (M38)); NaN where there is none. `model` is a `ParallelSpringWing` with a
     `stretch_activation` (its own `time_to_peak` is not used)."""
     return onset(model)[0]
 

@@ -225,7 +225,7 @@ def _fastest_rate(osc, amplitude):
     oscillation must be resolved, not only kept stable). A Coulomb friction adds none: on each
     half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10).
     A stretch-activation feedback adds the filter's rates `a3 + a4` and stiffens the spring by
-    at most `G a3 a4 / (a3 + a4)` (docs/model.md §5.12)."""
+    at most `G a3 a4 / (a3 + a4)` (docs/model.md §5.13)."""
     rate = jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
                        2 * jnp.sqrt(osc.stiffness))
     if osc.feedback is not None:

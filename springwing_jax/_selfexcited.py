@@ -1,5 +1,5 @@
 """Self-excited and blended flight: one model with the stretch-activation drive in, its orbit
-and every observable out (docs/model.md §2.6, §4.7, §5.12).
+and every observable out (docs/model.md §2.7, §4.7, §5.13).
 
 A `ParallelSpringWing` with a `stretch_activation` and a `sync_fraction` `K_r`:
 
@@ -276,7 +276,7 @@ BRANCHES = (None, "autonomous", "forced")
 def solve_self_excited(model: ParallelSpringWing, config: SolverConfig = SolverConfig(), *,
                        branch: str | None = None) -> SelfExcitedResult:
     """The motion of a `ParallelSpringWing` with a `stretch_activation`, on its exact periodic
-    orbit (docs/model.md §4.7, §5.12).
+    orbit (docs/model.md §4.7, §5.13).
 
     **Arguments:**
 

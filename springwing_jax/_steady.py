@@ -65,7 +65,7 @@ class Status(eqx.Enumeration):
         "motion sticks for a while, and the one-reversal orbit the solver computes is not it"
     )
     quiescent = (
-        "the rest state is stable (below the onset of self-excitation, docs/model.md §5.12): "
+        "the rest state is stable (below the onset of self-excitation, docs/model.md §5.13): "
         "the wing does not oscillate by itself, so there is no limit cycle to solve for"
     )
 

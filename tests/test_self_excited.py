@@ -1,4 +1,4 @@
-"""Self-excited flight (docs/model.md §2.6, §4.7, §5.12): the delayed stretch activation against
+"""Self-excited flight (docs/model.md §2.7, §4.7, §5.13): the delayed stretch activation against
 the independent scipy reference (`tests/reference/self_excited.json`, made by
 `tests/reference/self_excited.py`: long DOP853 transients of the dimensional 4-state system,
 settled, the frequency from the interpolated reversals and the amplitude from the first

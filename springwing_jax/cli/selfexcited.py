@@ -1,5 +1,5 @@
 """`springwing self-excited`: a wing driven by a delayed stretch activation, alone or blended
-with a synchronous sine (docs/model.md §2.6, §4.7)."""
+with a synchronous sine (docs/model.md §2.7, §4.7)."""
 
 import math
 from typing import Annotated

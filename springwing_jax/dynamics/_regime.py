@@ -1,5 +1,5 @@
 """The regime of a blended drive: locked to the synchronous drive, or not, as a transient shows
-it (docs/model.md §4.7, §5.12).
+it (docs/model.md §4.7, §5.13).
 
 `solve_self_excited` finds the orbit locked to the drive where one is stable (`entrained`) and
 the self-excited limit cycle at `K_r = 0`. Where the locked orbit is unstable or is not found,
@@ -14,7 +14,7 @@ strokes repeat (to `lock_tolerance` of the amplitude) is `entrained` (a stable l
 the shooting missed); the others are `unlocked`, with that frequency, the mean stroke
 amplitude and the strokes' spread `(max - min) / mean`.
 
-The transient is the 4-state system of eq. (M32) in the canonical form on the drive's clock:
+The transient is the 4-state system of eq. (M36) in the canonical form on the drive's clock:
 with `TransientConfig(steps_per_period=n)` (the sweeps' `REGIME_TRANSIENT`, 64) fixed
 Dormand-Prince 8 steps on the engine's `lax.scan` integrator (`_integrate.integrate`), period by
 period; with `steps_per_period=None` diffrax's adaptive `diffeqsolve` (PID controller), sampled

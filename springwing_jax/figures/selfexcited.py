@@ -3,7 +3,7 @@ Gravish and Sponberg, "Bridging two insect flight modes in evolution, physiology
 robophysics", Nature 623 (2023): the mean muscle power and the wingbeat frequency over the
 drive's synchronous share `K_r` and the stretch activation's time to peak `t0 / T_n` (log
 axis), the boundary of the region locked to the drive drawn, for the hawkmoth values of their
-code (docs/model.md §2.6, §4.7).
+code (docs/model.md §2.7, §4.7).
 
 Not a figure of Lynch et al. (2021): the validation report does not read it. Its grid is the
 shipped `sweeps/self_excited.toml` (`GRID`; a test keeps the two the same), computed by the

@@ -80,7 +80,7 @@ def require_point(model, *, feedback=False):
     if activation is not None and not feedback:
         raise ParameterError("stretch_activation", "is solved by solve_self_excited (a model "
                                                    "with the asynchronous drive, docs/model.md "
-                                                   "§2.6), not by this analysis")
+                                                   "§2.7), not by this analysis")
     fields = [(name, getattr(model, name)) for name in parameters(model)]
     if activation is not None:
         fields += [(name, getattr(activation, name)) for name in parameters(activation)]

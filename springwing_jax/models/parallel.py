@@ -1,5 +1,5 @@
 """The parallel spring-wing system (docs/model.md eq. (M1)), optionally with a delayed stretch
-activation blended with its sine torque (docs/model.md §2.6, eq. (M32))."""
+activation blended with its sine torque (docs/model.md §2.7, eq. (M36))."""
 
 import equinox as eqx
 import jax
@@ -22,7 +22,7 @@ class ParallelSpringWing(AbstractDimensional):
     (N m), a Coulomb torque `f sign(th')` added to the left side (default `None`: no friction
     term; docs/model.md §2.5).
 
-    Keyword-only, the asynchronous drive (docs/model.md §2.6): `stretch_activation`, a
+    Keyword-only, the asynchronous drive (docs/model.md §2.7): `stretch_activation`, a
     `StretchActivation(gain, time_to_peak, rate_ratio)` (default `None`: no such term), and
     `sync_fraction` `K_r` in `[0, 1]` (default `None`, read as 0 where there is a stretch
     activation), the blend

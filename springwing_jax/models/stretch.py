@@ -1,5 +1,5 @@
 """Delayed stretch activation: the asynchronous flight muscle as a model component
-(docs/model.md §2.6)."""
+(docs/model.md §2.7)."""
 
 import equinox as eqx
 import jax
@@ -27,7 +27,7 @@ class StretchActivation(eqx.Module):
     Nature 623, 2023): the muscle's force answers the wing's strain rate through the
     two-exponential kernel `h(t) = r3 r4 / (r3 - r4) (exp(-r4 t) - exp(-r3 t))` (unit area),
     whose transfer function is `r3 r4 / ((s + r3)(s + r4))`, and acts on the wing as the torque
-    `-g z`, `z = h * th'` (docs/model.md §2.6, eq. (M32)).
+    `-g z`, `z = h * th'` (docs/model.md §2.7, eq. (M36)).
 
     **Fields:**
 

@@ -55,7 +55,7 @@ ANALYSES = {
     "resonant_step_response": dict(
         model="series", form=None, result=ResonantStepResponse,
         solves_for={"nondimensional": "reduced_stiffness", "dimensional": "frequency"}),
-    # A dimensional parallel system with the stretch-activation drive (docs/model.md §2.6):
+    # A dimensional parallel system with the stretch-activation drive (docs/model.md §2.7):
     # its own parameter set (`_parameters.SELF_EXCITED`), the regime of every point
     # (`dynamics.self_excited_regime`: orbits, and transients where none is locked).
     "self_excited": dict(model="parallel", form="dimensional", solves_for=None,

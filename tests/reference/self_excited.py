@@ -6,7 +6,7 @@ Run from the repository root (about ten minutes on one core):
     .venv/bin/python tests/reference/self_excited.py
 
 scipy and numpy only: nothing of `springwing_jax` is imported. The system (`docs/model.md`
-§2.6, eq. (M32)) is the dimensional 4-state one,
+§2.7, eq. (M36)) is the dimensional 4-state one,
 
     I th'' + k th + (gamma k / w) th' + Gamma |th'| th' = K_r T0 sin(w_s t) - (1 - K_r) g z,
     z'' + (r3 + r4) z' + r3 r4 z = r3 r4 th',
