@@ -75,6 +75,7 @@ nav:
       - Fitting a rig's parameters: tutorials/fitting.md
       - Transients, step response, external flow: tutorials/transients.md
       - 'A stiffening spring: folds and hysteresis': tutorials/continuation.md
+      - Self-excited flight: tutorials/self_excited.md
   - Guides:
       - Sweep files: sweeps.md
       - Reproducing the paper: paper.md
@@ -92,6 +93,7 @@ nav:
           - One operating point: api/point.md
           - Resonance and optimal springs: api/analyses.md
           - Transients and stability: api/dynamics.md
+          - Self-excited flight: api/self-excited.md
           - Sweeps: api/sweep.md
           - Measured trials: api/experiment.md
           - Closed forms and physics: api/closed-forms.md

@@ -226,7 +226,9 @@ def _fastest_rate(osc, amplitude):
     linearisation `2 c A` at the orbit's amplitude `A`, and twice the spring's `sqrt(K)` (an
     oscillation must be resolved, not only kept stable). A Coulomb friction adds none: on each
     half period it is a constant torque, whose linearisation is zero (docs/model.md §5.10). A
-    cubic spring's rate is that of its slope at the largest deflection."""
+    cubic spring's rate is that of its slope at the largest deflection. A stretch-activation
+    feedback adds the filter's rates `a3 + a4` and stiffens the spring by at most
+    `G a3 a4 / (a3 + a4)` (docs/model.md §5.13)."""
     rate = jnp.maximum(jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude),
                        2 * jnp.sqrt(osc.stiffness))
     if osc.cubic is not None:
@@ -234,6 +236,10 @@ def _fastest_rate(osc, amplitude):
         # `A + D` (series) or `A` (parallel).
         d = amplitude + osc.drive if osc.series else amplitude
         rate = jnp.maximum(rate, 2 * jnp.sqrt(jnp.abs(osc.stiffness + 3 * osc.cubic * d**2)))
+    if osc.feedback is not None:
+        fb = osc.feedback
+        stiffest = osc.stiffness + fb.gain * fb.rise * fb.decay / (fb.rise + fb.decay)
+        rate = jnp.maximum(rate, jnp.maximum(fb.rise + fb.decay, 2 * jnp.sqrt(stiffest)))
     return rate
 
 

@@ -64,5 +64,6 @@ from . import (  # noqa: E402, F401
     fit,
     plot,
     point,
+    selfexcited,
     sweep,
 )
