@@ -28,8 +28,10 @@ GETTING_STARTED = (ROOT / "docs" / "getting-started.md").read_text()
 
 
 def _agrees(value, written):
-    decimals = len(written.split(".")[1]) if "." in written else 0
-    return abs(float(value) - float(written)) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
+    mantissa, _, exponent = written.lower().partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    unit = 10.0 ** (int(exponent or 0) - decimals)
+    return abs(float(value) - float(written)) <= 0.5 * unit * (1 + 1e-9)
 
 
 def test_python_example_prints_the_readme_numbers():
@@ -88,3 +90,25 @@ def test_resonance_command_reports_the_readme_numbers(capsys, where):
     width = re.search(r"only ([0-9.]+) Hz wide at half maximum", text)
     assert width, text
     assert _agrees(got["upper_frequency"] - got["lower_frequency"], width.group(1))
+
+
+def test_self_excited_command_reports_the_readme_numbers(capsys):
+    """The README's `springwing self-excited` command (the hawkmoth's mechanics, no sine drive)
+    prints the regime, frequency, amplitude, power, Floquet modulus and onset its text reports."""
+    argv = _command("self-excited", README)
+    code, out, err = cli(argv, capsys)
+    assert code == 0, err
+    got = json.loads(out)
+    para = re.search(r"The limit cycle is found by autonomous shooting(.*?)\n\n", README, re.S)
+    assert para, "the paragraph on the self-excited command's output is missing"
+    text = " ".join(para.group(1).split())
+    found = re.search(r"`(\w+)` at ([0-9.]+) Hz .*? wing amplitude ([0-9.]+) rad, mean muscle "
+                      r"power ([0-9.e-]+) W, (\w+) \(Floquet modulus ([0-9.]+),.*?"
+                      r"`onset_time_to_peak` ([0-9.]+) ms", text)
+    assert found, text
+    regime, freq, amp, power, stability, modulus, onset = found.groups()
+    assert got["regime"] == regime and got["stability"] == stability
+    for key, written in (("frequency", freq), ("wing_amplitude", amp), ("mean_power", power),
+                         ("floquet_modulus", modulus)):
+        assert _agrees(got[key], written), (key, got[key], written)
+    assert _agrees(got["onset_time_to_peak"] * 1e3, onset)
