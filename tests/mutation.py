@@ -36,6 +36,8 @@ PACKAGE = ROOT / "springwing_jax"
 # a scipy transient on two series systems where 50% and 63% are crossed in different periods;
 # then the accuracy tests (the step transient's substep rule, the gathered refinement, ...).
 FAST = [
+    "tests/test_self_excited.py::"
+    "test_emergent_frequency_and_amplitude_match_the_settled_transients",
     "tests/test_closed_forms.py::test_added_mass_inertia_paper_value",
     "tests/test_closed_forms.py::test_added_mass_inertia_is_the_cylinder_integral",
     "tests/test_closed_forms.py::test_drag_coefficient",
@@ -69,6 +71,12 @@ FAST = [
 
 # (name, file relative to springwing_jax/, exact old text, new text)
 MUTANTS = [
+    ("stretch-activation feedback with the wrong sign (a pull, not a push)", "_canonical.py",
+     "return self.drive * sc[0] - self.feedback.gain * q",
+     "return self.drive * sc[0] + self.feedback.gain * q"),
+    ("stretch-activation rise rate without its 1 / (1 - rho)", "models/stretch.py",
+     "r3 = jnp.log(1 / rho) / ((1 - rho) * self.time_to_peak)",
+     "r3 = jnp.log(1 / rho) / self.time_to_peak"),
     ("structural damping gamma instead of gamma K (series)", "_canonical.py",
      "structural = self.loss * self.stiffness * (mdot - v)",
      "structural = self.loss * (mdot - v)"),
