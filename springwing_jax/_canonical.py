@@ -282,8 +282,9 @@ class CanonicalOscillator(eqx.Module):
         p, v, q, r = y[ANGLE], y[VELOCITY], y[-2], y[-1]
         sin, cos = sc
         muscle = self.muscle_torque(sc, q)
-        aero = self.drag * jnp.abs(v) * v
-        acc = muscle - self.stiffness * p - self.loss * self.stiffness * v - aero
+        # The wing's equation is `torques`' (parallel): the muscle's torque in the drive's place.
+        _, aero, structural, elastic = self.torques(sc, p, v)
+        acc = muscle - elastic - structural - aero
         out = (v, acc, p * sin, p * cos)
         if len(y) > self.shooting_size:
             out += (self.drag * jnp.abs(v) ** 3, muscle * v, self.structural_power(sc, p, v),
