@@ -39,7 +39,10 @@ weis_fogh = 2\nreduced_stiffness = 1\nloss = 0.1\n""",
 }
 # and every sweep file the repository ships (other analyses: other variables and dtypes)
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
-GRIDS.update({path.name: path.read_text() for path in sorted(SWEEPS.glob("*.toml"))})
+# Every shipped sweep file but the hysteresis analysis's, which has no chunked store: its
+# branches are written as one Dataset by xarray itself (`sweep/_hysteresis.py`).
+GRIDS.update({path.name: path.read_text() for path in sorted(SWEEPS.glob("*.toml"))
+              if 'analysis = "hysteresis"' not in path.read_text()})
 
 
 def _spec(text):
