@@ -21,12 +21,15 @@ one cache between its mutant runs), is used instead of a fresh folder: the cache
 compiled program itself, so a changed source never loads a stale compilation.
 """
 
+import ctypes
+import gc
 import os
 import shutil
 import sys
 import tempfile
 
 import jax
+import pytest
 from jaxtyping import install_import_hook
 
 jax.config.update("jax_enable_x64", True)
@@ -94,6 +97,47 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if total > 0:
         steal = 100.0 * (now[1] - _SESSION_CPU[1]) / total
         terminalreporter.write_line(f"CPU steal during the session: {steal:.0f}%")
+
+
+# Memory. A worker keeps what it compiled (jit caches, loaded executables) and glibc keeps the
+# heap its compilations grew to, so over the whole suite a worker's resident memory only grows:
+# in a slow-tier run it passed 4.5 GB in 9 minutes (both workers), and a fresh-clone run of the
+# whole suite lost a worker to the memory pressure. After every test the freed heap is returned
+# to the system (`malloc_trim`), and a worker above `MEMORY_LIMIT` drops its compiled programs
+# (`jax.clear_caches`): a later test that needs one again loads it from the session's persistent
+# cache instead of compiling it. `SPRINGWING_TEST_MEMORY_LOG=FILE` appends each test's resident
+# memory after the release (`pid test MiB`).
+MEMORY_LIMIT = float(os.environ.get("SPRINGWING_TEST_MEMORY_LIMIT_GIB", "3")) * 2**30
+_MEMORY_LOG = os.environ.get("SPRINGWING_TEST_MEMORY_LOG")
+
+
+def _resident():
+    """This process's resident memory in bytes (Linux), or 0."""
+    try:
+        with open(f"/proc/{os.getpid()}/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def _trim():
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item, nextitem):
+    yield  # after the test's fixtures are torn down
+    _trim()
+    if _resident() > MEMORY_LIMIT:
+        jax.clear_caches()
+        gc.collect()
+        _trim()
+    if _MEMORY_LOG:
+        with open(_MEMORY_LOG, "a") as f:
+            f.write(f"{os.getpid()} {item.nodeid} {_resident() / 2**20:.0f}\n")
 
 
 def pytest_unconfigure(config):
@@ -177,7 +221,6 @@ if _COMPILE_REPORT:
     import time
 
     import jax.monitoring
-    import pytest
 
     _SPENT = {}
     _MISSED = []
