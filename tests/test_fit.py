@@ -38,7 +38,6 @@ TRUTH = json.loads((TRIALS / "truth.json").read_text())
 FMT = ex.TrialFormat(time_unit="ms", angle_unit="counts")
 OPTIONS = ex.ProcessingOptions(discard=1.0)  # the rig was settled before recording
 RIG_FLAGS = ["--inertia", "11.5e-3", "--stiffness", "0.416"]
-HAS_FRICTION = "friction" in system_parameters("series")
 
 _compile_cache_in_tmp = pytest.fixture(scope="module", autouse=True,
                                        name="_compile_cache_in_tmp")(compile_cache_in_tmp)
@@ -330,8 +329,7 @@ def test_cli_end_to_end(analysed, tmp_path, capsys, fitted):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not HAS_FRICTION, reason="the models have no friction parameter yet")
-def test_recovers_friction():  # pragma: no cover - runs once the models declare friction
+def test_recovers_friction():
     """scipy-made trials with an exact 0.004 N m Coulomb friction: drag, loss and friction
     found inside their intervals, and the comparison supports the friction."""
     truth = json.loads((FRICTION_TRIALS / "truth.json").read_text())
