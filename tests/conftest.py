@@ -120,11 +120,15 @@ def _resident():
         return 0
 
 
+try:
+    _LIBC = ctypes.CDLL("libc.so.6")  # glibc (Linux); elsewhere nothing is trimmed
+except OSError:
+    _LIBC = None
+
+
 def _trim():
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):
-        pass
+    if _LIBC is not None and hasattr(_LIBC, "malloc_trim"):
+        _LIBC.malloc_trim(0)
 
 
 @pytest.hookimpl(hookwrapper=True)

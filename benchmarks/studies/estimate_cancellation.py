@@ -22,6 +22,7 @@ One process, non-dimensional series points, float64. Nothing is timed.
 
 import argparse
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -38,7 +39,8 @@ POINTS = [(16.5, 8.9, 0.0), (3.6, 1.2, 0.0), (1.0, 0.5, 0.3), (30.0, 3.0, 0.0)]
 
 def per_interval(point, steps):
     """`(W+, |sum d_i|, sum |d_i|)` of the half period of `point = (N, K_hat, gamma)` solved
-    at `steps` steps per half period, no refinement."""
+    at `steps` steps per half period, no refinement. Each interval's works are the engine's
+    own quadrature on it (`substep_works`, the quintic Hermite interpolant between its nodes)."""
     model = sw.NondimensionalSeries(*map(jnp.asarray, point))
     ss = steady_state(model, sw.SolverConfig(steps=steps, max_substeps=1))
     p0 = ss.angle_start
@@ -46,17 +48,12 @@ def per_interval(point, steps):
     y0 = (p0,) + (jnp.zeros_like(p0),) * (osc.state_size - 1) + variations_start(p0)
     _, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi),
                          steps, tableau(), save_nodes=True)
-    h = np.pi / steps
-    params, at_nodes = rect._interval_parameters(osc, ss.phase_start, nodes)
-    lo, hi = rect._split_points(params, at_nodes, h)
-    positive = jnp.zeros_like(lo)
-    net = jnp.zeros_like(lo)
-    for s, w in rect._gauss_nodes(lo, hi, h):
-        f1, f2 = rect._factors(params, s)
-        power = f1 * f2
-        positive = positive + w * jnp.maximum(power, 0.0)
-        net = net + w * power
-    d = net[:, 0] - jnp.diff(nodes[WORK_MOTOR])
+    sin_n, cos_n = rect._node_phases(ss.phase_start, steps)
+    start = tuple(u[:-1] for u in nodes)
+    end = tuple(u[1:] for u in nodes)
+    works = jax.vmap(lambda s, c, a, b: rect.substep_works(osc, (s, c), a, b, np.pi / steps))
+    positive, net = works(sin_n[:-1], cos_n[:-1], start, end)
+    d = net - jnp.diff(nodes[WORK_MOTOR])
     return float(jnp.sum(positive)), float(jnp.abs(jnp.sum(d))), float(jnp.sum(jnp.abs(d)))
 
 
