@@ -48,7 +48,7 @@ class FilteredObservables(eqx.Module):
     work_structural: jnp.ndarray
     work_motor_net: jnp.ndarray
     work_motor_positive: jnp.ndarray
-    work_motor_net_hermite: jnp.ndarray
+    quadrature_gap: jnp.ndarray
     half_jacobian: jnp.ndarray
 
     @property
@@ -65,9 +65,7 @@ class FilteredObservables(eqx.Module):
         quadrature's residuals, relative to the rectified muscle work."""
         balance = (self.work_motor_net - self.work_aero - self.work_structural) / (
             self.work_motor_positive)
-        quadrature = (self.work_motor_net_hermite - self.work_motor_net) / (
-            self.work_motor_positive)
-        return jnp.maximum(jnp.abs(balance), jnp.abs(quadrature))
+        return jnp.maximum(jnp.abs(balance), self.quadrature_gap / self.work_motor_positive)
 
 
 def _parameters_at(osc, sin_n, cos_n, p, v, q, r, h):
@@ -100,13 +98,15 @@ def _factors(params, s):
 
 
 def _works_of(osc, sin_n, cos_n, y, h):
+    """The rectified muscle work and its check (`_rectified.rectified_and_net_work`) over the
+    intervals between the nodes `y` (every state)."""
     params, at_nodes = _parameters_at(osc, sin_n, cos_n, y[ANGLE], y[VELOCITY], y[-2], y[-1], h)
-    rectified, net = _piecewise_works(params, at_nodes, h, _factors)
-    return rectified, jax.lax.stop_gradient(net)
+    return _piecewise_works(params, at_nodes, h, jnp.diff(y[WORK_MOTOR]), _factors)
 
 
 def _substep_works(osc, phase, y_start, y_end, h):
-    """`(integral max(P, 0), integral P)` over one (sub)step, as `_rectified.substep_works`."""
+    """The rectified muscle work and its check over one (sub)step, as
+    `_rectified.substep_works`."""
     sin0, cos0 = phase
     sh, ch = jnp.sin(h), jnp.cos(h)
     sin_n = jnp.stack([sin0, sin0 * ch + cos0 * sh])
@@ -142,14 +142,14 @@ def filtered_observables(orbit, steps):
     osc = orbit.oscillator
     tau0, p0 = orbit.phase_start, orbit.angle_start
     if isinstance(steps, Refined):
-        y1, (positive, hermite) = integrate(
+        y1, (positive, gap) = integrate(
             osc.rates, tau0, _start(orbit), float(np.pi), steps, tableau(),
             accumulate=lambda phase, a, b, h: _substep_works(osc, phase, a, b, h))
     else:
         y1, nodes = integrate(osc.rates, tau0, _start(orbit), float(np.pi), steps, tableau(),
                               save_nodes=True)
         sin_n, cos_n = _node_phases(tau0, steps)
-        positive, hermite = _works_of(osc, sin_n, cos_n, nodes, np.pi / steps)
+        positive, gap = _works_of(osc, sin_n, cos_n, nodes, np.pi / steps)
     alpha, beta = first_harmonic(y1)
     t_alpha, t_beta = 2 / jnp.pi * y1[TORQUE_SIN], 2 / jnp.pi * y1[TORQUE_COS]
     phase = jnp.arctan2(beta, alpha)
@@ -161,7 +161,7 @@ def filtered_observables(orbit, steps):
         torque_amplitude=jnp.sqrt(t_alpha**2 + t_beta**2), torque_phase=torque_phase,
         work_aero=2 * y1[WORK_AERO], work_structural=2 * y1[WORK_STRUCT],
         work_motor_net=2 * y1[WORK_MOTOR], work_motor_positive=2 * positive,
-        work_motor_net_hermite=2 * hermite, half_jacobian=jac)
+        quadrature_gap=2 * gap, half_jacobian=jac)
 
 
 def _start(orbit):

@@ -20,9 +20,9 @@ from ._integrate import Refined, integrate, steps_of
 from ._rectified import rectified_and_net_work, substep_works
 
 # The states whose nodes the observables pass keeps: the angle and velocity, all that the
-# rectified work needs. Stacking the other nodes is memory traffic for nothing (W2R in
-# benchmarks/README.md).
-_SAVED_NODES = VELOCITY + 1
+# rectified work needs, and the net motor work, its check's. Stacking the other nodes is memory
+# traffic for nothing (W2R in benchmarks/README.md).
+_SAVED_NODES = (ANGLE, VELOCITY, WORK_MOTOR)
 
 
 class PeriodObservables(eqx.Module):
@@ -31,8 +31,9 @@ class PeriodObservables(eqx.Module):
     Works are in units of `I w^2 s^2` (s the canonical angle scale); their ratios are unitless.
     `half_jacobian` is the half-period Jacobian `d(p, p')(tau0 + pi) / d(p, p')(tau0)` of the
     orbit, whose eigenvalues give its Floquet multipliers (`_floquet.py`); with a friction
-    term it includes the saltation at the start reversal. `work_friction` is the Coulomb
-    friction's work, `None` where the oscillator has no friction term. `min_travel` is the
+    term it includes the saltation at the start reversal. `quadrature_gap` is the rectified
+    work's check (`_rectified.rectified_and_net_work`), in work units. `work_friction` is the
+    Coulomb friction's work, `None` where the oscillator has no friction term. `min_travel` is the
     smallest `direction * p'` at the nodes relative to the largest `|p'|` (`None` without
     friction, or at a refined resolution, which saves no nodes): negative where the wing
     reverses inside a half period.
@@ -45,7 +46,7 @@ class PeriodObservables(eqx.Module):
     work_motor_net: jnp.ndarray
     work_motor_positive: jnp.ndarray
     half_jacobian: jnp.ndarray
-    work_motor_net_hermite: jnp.ndarray
+    quadrature_gap: jnp.ndarray
     work_friction: jnp.ndarray | None = None
     min_travel: jnp.ndarray | None = None
 
@@ -73,9 +74,11 @@ class PeriodObservables(eqx.Module):
 
     @property
     def quadrature_residual(self):
-        """`(W_net(Hermite) - W_net) / W_motor+`: the net motor work by the rectified work's
-        quadrature against the integrator's; zero up to the interpolant's error."""
-        return (self.work_motor_net_hermite - self.work_motor_net) / self.work_motor_positive
+        """`sum_i |W_net,i(Hermite) - W_net,i| / W_motor+`: the net motor work of each interval
+        by the rectified work's quadrature against the integrator's, in absolute value (the
+        interpolant's error changes sign over the period, and a signed sum cancels); zero up to
+        the interpolant's error."""
+        return self.quadrature_gap / self.work_motor_positive
 
     @property
     def error_estimate(self):
@@ -89,7 +92,7 @@ class PeriodObservables(eqx.Module):
                 self.work_motor_positive)
         else:
             balance = self._imbalance() / self.work_motor_positive
-        return jnp.maximum(jnp.abs(balance), jnp.abs(self.quadrature_residual))
+        return jnp.maximum(jnp.abs(balance), self.quadrature_residual)
 
 
 def period_observables(ss, steps):
@@ -112,13 +115,13 @@ def period_observables(ss, steps):
     if isinstance(steps, Refined):
         # No nodes at a refined resolution: the rectified work and its check are summed
         # substep by substep.
-        y1, (positive, net_hermite) = integrate(
+        y1, (positive, gap) = integrate(
             with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi), steps,
             tableau(), accumulate=lambda phase, a, b, h: substep_works(osc, phase, a, b, h))
     else:
         y1, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0,
                               float(np.pi), steps, tableau(), save_nodes=_SAVED_NODES)
-        positive, net_hermite = rectified_and_net_work(osc, ss.phase_start, nodes)
+        positive, gap = rectified_and_net_work(osc, ss.phase_start, nodes)
     alpha, beta = first_harmonic(y1)
     # In the order the observables were always computed: without a friction term the traced
     # program is the one of earlier releases, operation for operation.
@@ -126,7 +129,7 @@ def period_observables(ss, steps):
     phase = jnp.arctan2(beta, alpha)
     works = (2 * y1[WORK_AERO], 2 * y1[WORK_STRUCT], 2 * y1[WORK_MOTOR], 2 * positive)
     jac = jacobian_of(y1)
-    hermite = 2 * net_hermite
+    gap = 2 * gap
     friction = travel = None
     if osc.friction is not None:
         friction = 2 * y1[WORK_FRICTION]
@@ -143,7 +146,7 @@ def period_observables(ss, steps):
         work_motor_net=works[2],
         work_motor_positive=works[3],
         half_jacobian=jac,
-        work_motor_net_hermite=hermite,
+        quadrature_gap=gap,
         work_friction=friction,
         min_travel=travel,
     )

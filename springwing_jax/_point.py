@@ -73,7 +73,7 @@ class PointResult(eqx.Module):
         "1", "steady-state solve converged", dtype=np.bool_)
     error_estimate: Float[Array, "*batch"] = observable(
         "1", "estimated relative error of the observables: max(|energy residual|, "
-        "|quadrature residual|) at the resolution used (NaN where not computed)")
+        "quadrature residual) at the resolution used (NaN where not computed)")
     steps: Int[Array, "*batch"] = observable(
         "1", "Runge-Kutta steps per half period the point was solved with", dtype=np.int32)
     residual: Float[Array, "*batch"] = observable(

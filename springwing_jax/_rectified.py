@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._canonical import ANGLE, VELOCITY
+from ._canonical import ANGLE, VELOCITY, WORK_MOTOR
 from ._integrate import _pack, _unpack
 from ._tracing import anchor, carried_like
 
@@ -161,29 +161,43 @@ def rectified_motor_work(osc, tau0, nodes):
 
 @jax.custom_jvp
 def rectified_and_net_work(osc, tau0, nodes):
-    """`(integral max(P, 0), integral P)` over the half period, piecewise between the roots of
-    `P`, in one pass over the same pieces and Gauss nodes.
+    """`(integral max(P, 0), sum_i |integral_i P - dW_i|)` over the half period: the rectified
+    work piecewise between the roots of `P`, and its check, in one pass over the same pieces
+    and Gauss nodes. `nodes` holds the angle, the velocity and the integrator's net motor work
+    `W_MOTOR` at the nodes (`dW_i` its increment over interval `i`).
 
     Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
     interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
     quadrature evaluate no sines, and the 3 x 4 quadrature nodes are unrolled so that no temporary
     is larger than one value per interval.
 
-    The second value is the NET motor work by this quadrature (the quintic Hermite interpolant of
-    the nodes). The integrator carries the same integral as a state, to the order of the
-    Runge-Kutta method, so the difference of the two measures the interpolant's error, the
-    rectified work's own (`docs/model.md` §5.10): a part of `error_estimate`. It is not
-    differentiated (an estimate: its tangent is zero).
+    The second value compares, interval by interval, the NET motor work by this quadrature (the
+    quintic Hermite interpolant of the nodes) with the same integral carried by the integrator
+    as a state, to the order of the Runge-Kutta method: each difference measures the
+    interpolant's error on that interval, the rectified work's own (`docs/model.md` §5.10), and
+    their absolute values are summed because the interpolant's error changes sign over the
+    period (a signed sum cancels where the rectified work's error, taken only where `P > 0`,
+    does not). A part of `error_estimate`; not differentiated (an estimate: its tangent is
+    zero).
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(osc, tau0, nodes)
-    return _piecewise_works(params, at_nodes, h)
+    return _piecewise_works(params, at_nodes, h, jnp.diff(nodes[WORK_MOTOR]))
 
 
-def _piecewise_works(params, at_nodes, h, factors=_factors):
-    """`(integral max(P, 0), integral P)` over the intervals of `params`, on the same pieces and
-    Gauss nodes (one evaluation of the power per node for both); `factors` as for
-    `_split_points`."""
+def _piecewise_works(params, at_nodes, h, integrator_net, factors=_factors):
+    """`(integral max(P, 0), sum_i |integral_i P - integrator_net_i|)` over the intervals `i` of
+    `params`, on the same pieces and Gauss nodes (one evaluation of the power per node for
+    both); `integrator_net` (shape `(steps,)`) the integrator's net work over each interval;
+    `factors` as for `_split_points`."""
+    total, net = _interval_works(params, at_nodes, h, factors)
+    gap = jnp.abs(net - jax.lax.stop_gradient(integrator_net)[:, None])
+    return _sum_rows(total), jax.lax.stop_gradient(_sum_rows(gap))
+
+
+def _interval_works(params, at_nodes, h, factors=_factors):
+    """`(integral_i max(P, 0), integral_i P)` over each interval `i` of `params`, as arrays of
+    shape `(steps, 1)`."""
     lo, hi = _split_points(params, at_nodes, h, factors)
     total = jnp.zeros_like(lo)
     net = jnp.zeros_like(lo)
@@ -192,16 +206,16 @@ def _piecewise_works(params, at_nodes, h, factors=_factors):
         power = f1 * f2
         total = total + w * jnp.maximum(power, 0.0)
         net = net + w * power
-    return _sum_rows(total), _sum_rows(net)
+    return total, net
 
 
 def substep_works(osc, phase, y_start, y_end, h):
-    """`(integral max(P, 0), integral P)` over one Runge-Kutta (sub)step from `y_start` at drive
-    phase `phase = (sin, cos)` to `y_end`, `h` long, on the step's quintic Hermite interpolant:
-    the rectified work and its check accumulated step by step at a refined resolution
+    """`rectified_and_net_work` over one Runge-Kutta (sub)step from `y_start` at drive phase
+    `phase = (sin, cos)` to `y_end`, `h` long, on the step's quintic Hermite interpolant: the
+    rectified work and its check accumulated step by step at a refined resolution
     (`_integrate.Refined`), where the nodes are not stored. Differentiated by plain autodiff
     (the integrand vanishes at the moving split points, so they add no boundary term); the
-    net work, an estimate, not at all."""
+    check, an estimate, not at all."""
     sin0, cos0 = phase
     sh, ch = jnp.sin(h), jnp.cos(h)
     sin_n = jnp.stack([sin0, sin0 * ch + cos0 * sh])
@@ -209,8 +223,8 @@ def substep_works(osc, phase, y_start, y_end, h):
     p = jnp.stack([y_start[ANGLE], y_end[ANGLE]])
     v = jnp.stack([y_start[VELOCITY], y_end[VELOCITY]])
     params, at_nodes = _parameters_at(osc, sin_n, cos_n, p, v, h)
-    rectified, net = _piecewise_works(params, at_nodes, h)
-    return rectified, jax.lax.stop_gradient(net)
+    step_net = (y_end[WORK_MOTOR] - y_start[WORK_MOTOR])[None]
+    return _piecewise_works(params, at_nodes, h, step_net)
 
 
 @rectified_and_net_work.defjvp
@@ -225,7 +239,7 @@ def _rectified_jvp(primals, tangents):
     which keeps the twice-differentiated program (Hessians) small; its nodes move with the split
     points, whose derivatives give the second derivative's boundary terms. The primal is
     `rectified_and_net_work` itself, so a second derivative applies this rule again. The net
-    work's tangent is zero (an estimate).
+    work's check has tangent zero (an estimate).
     """
     out = rectified_and_net_work(*primals)
     h = np.pi / (primals[2][ANGLE].shape[0] - 1)

@@ -61,7 +61,7 @@ FAST = [
     "tests/test_corners.py::test_transient_substeps_meet_the_rule",
     "tests/test_accuracy.py::test_gathered_refinement_equals_the_batch[series]",
     "tests/test_accuracy.py::"
-    "test_error_estimate_predicts_the_efficiency_error_at_a_coarse_resolution",
+    "test_error_estimate_bounds_the_efficiency_error_at_a_coarse_resolution",
     *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
       for test in (f"test_corner_grid_converges[{kind}]",
                    f"test_against_a_fine_fixed_resolution[grid-{kind}]")),
@@ -87,8 +87,8 @@ MUTANTS = [
      "phase = jnp.arctan2(beta, alpha)",
      "phase = jnp.arctan2(-beta, alpha)"),
     ("work rectified instead of power (W+ = net work)", "_observables.py",
-     "positive, net_hermite = rectified_and_net_work(osc, ss.phase_start, nodes)",
-     "positive, net_hermite = y1[WORK_MOTOR], y1[WORK_MOTOR]"),
+     "positive, gap = rectified_and_net_work(osc, ss.phase_start, nodes)",
+     "positive, gap = y1[WORK_MOTOR], 0 * y1[WORK_MOTOR]"),
     ("wing velocity instead of motor velocity in the series motor power", "_canonical.py",
      "return motor, self.motor(sc)[1]",
      "return motor, v"),
@@ -131,8 +131,13 @@ MUTANTS = [
      "jnp.maximum(osc.loss * osc.stiffness, 2 * osc.drag * amplitude)",
      "jnp.maximum(osc.loss * osc.stiffness, 0 * osc.drag * amplitude)"),
     ("error estimate without the quadrature residual", "_observables.py",
-     "return jnp.maximum(jnp.abs(balance), jnp.abs(self.quadrature_residual))",
+     "return jnp.maximum(jnp.abs(balance), self.quadrature_residual)",
      "return jnp.abs(balance)"),
+    ("the quadrature check summed with signs (its errors cancel)", "_rectified.py",
+     "gap = jnp.abs(net - jax.lax.stop_gradient(integrator_net)[:, None])\n"
+     "    return _sum_rows(total), jax.lax.stop_gradient(_sum_rows(gap))",
+     "gap = net - jax.lax.stop_gradient(integrator_net)[:, None]\n"
+     "    return _sum_rows(total), jax.lax.stop_gradient(jnp.abs(_sum_rows(gap)))"),
     ("a point that cannot reach the accuracy reported as converged", "_point.py",
      "status = Status.where(flag, Status.inaccurate, raw.status)",
      "status = raw.status"),

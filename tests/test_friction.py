@@ -85,13 +85,13 @@ def test_reference_agreement(solved):
     """At the floor resolution (16 steps, no refinement), every sliding point whose error
     estimate is within the accuracy agrees with the reference. The two 2% below the sticking
     threshold are not: the wing dwells at its reversals (the net torque there barely exceeds
-    the friction) and 16 steps leave the series one 1.9e-7 wrong in efficiency, which its
-    error estimate (8.6e-8) reports, so the default configuration refines it
-    (`test_reference_agreement_at_the_default_configuration`)."""
+    the friction) and 16 steps leave the series one 1.9e-7 and the parallel one 1.9e-8 wrong
+    in efficiency, which their error estimates (1.4e-6 and 6.9e-8) report, so the default
+    configuration refines them (`test_reference_agreement_at_the_default_configuration`)."""
     r, rows = solved
     moving = np.array([p["reference"]["stuck_fraction"] == 0 for p in rows])
     fine = moving & (r.error_estimate <= sw.SolverConfig().accuracy)
-    assert fine.sum() >= 4 and np.all(r.converged[moving])
+    assert fine.sum() >= 3 and np.all(r.converged[moving])
     _check_reference(r, rows, fine)
     coarse = moving & ~fine
     assert np.all([rows[i]["inputs"]["frequency"] < 0.35 for i in np.flatnonzero(coarse)])
@@ -146,14 +146,17 @@ def test_zero_friction_is_the_absent_term_to_the_last_bit():
     """`friction=0.0` given explicitly puts the term in (a traced zero: the friction's states,
     its Jacobian column and its operations are all in the program, each adding an exact zero).
     Its results are bitwise those of the model without the term, at a few points of both
-    dimensional kinds, except the rectified motor work (and so the efficiency and the error
-    estimate), which XLA sums differently in the larger fused program: within 2 ulp (measured:
-    1 ulp at one point of eight). The program WITHOUT the term is the old one, operation for
-    operation (`test_absent_term_traces_no_friction`)."""
+    dimensional kinds, except the rectified motor work (and so the efficiency), which XLA sums
+    differently in the larger fused program: within 2 ulp (measured: 1 ulp at one point of
+    eight), and the error estimate. The estimate sums, interval by interval, the absolute
+    differences of two net works that agree to about 1e-9 of the rectified work `W+`, so the
+    programs' roundings of those works reach it whole: within 1e-15 of `W+` (absolute, the
+    estimate being relative to `W+`; measured 3e-17). The program WITHOUT the term is the
+    old one, operation for operation (`test_absent_term_traces_no_friction`)."""
     f = np.array([0.6, 0.93, 1.5, 3.0])
     common = dict(inertia=np.full(4, 11.5e-3), stiffness=np.full(4, 0.416),
                   drag=np.full(4, 1.07e-3), loss=np.array([0.1, 0.1, 0.0, 0.3]), frequency=f)
-    summed = ("efficiency", "work_motor_positive", "error_estimate")
+    summed = ("efficiency", "work_motor_positive")
     for cls, drive in ((sw.SeriesSpringWing, dict(motor_amplitude=np.full(4, 0.5))),
                        (sw.ParallelSpringWing, dict(torque_amplitude=np.full(4, 0.05)))):
         absent = solve_batch(batched(cls, **common, **drive))
@@ -163,6 +166,8 @@ def test_zero_friction_is_the_absent_term_to_the_last_bit():
             a, z = (np.asarray(as_array(getattr(r, name))) for r in (absent, zero))
             if name in summed:
                 np.testing.assert_array_less(np.abs(a - z), 2.5 * np.spacing(np.abs(a)))
+            elif name == "error_estimate":
+                np.testing.assert_array_less(np.abs(a - z), 1e-15)
             else:
                 np.testing.assert_array_equal(a, z, err_msg=f"{cls.__name__}.{name}")
         np.testing.assert_array_equal(absent.work_friction, 0.0)

@@ -14,15 +14,15 @@ comfortable points of the paper's region):
 - the rectified motor work's true relative error (against the same engine at
   `--reference-steps`);
 - `|sum_i d_i| / W+`, the signed sum of the per-interval differences `d_i` (Hermite net work of
-  interval `i` minus the integrator's), what the estimate uses today;
-- `sum_i |d_i| / W+`, the same without the cancellation.
+  interval `i` minus the integrator's), what the estimate used before round 19 of
+  benchmarks/README.md;
+- `sum_i |d_i| / W+`, the same without the cancellation: the estimate's quadrature part since.
 
 One process, non-dimensional series points, float64. Nothing is timed.
 """
 
 import argparse
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -40,7 +40,8 @@ POINTS = [(16.5, 8.9, 0.0), (3.6, 1.2, 0.0), (1.0, 0.5, 0.3), (30.0, 3.0, 0.0)]
 def per_interval(point, steps):
     """`(W+, |sum d_i|, sum |d_i|)` of the half period of `point = (N, K_hat, gamma)` solved
     at `steps` steps per half period, no refinement. Each interval's works are the engine's
-    own quadrature on it (`substep_works`, the quintic Hermite interpolant between its nodes)."""
+    own quadrature on it (`_interval_works`, the quintic Hermite interpolant between its
+    nodes)."""
     model = sw.NondimensionalSeries(*map(jnp.asarray, point))
     ss = steady_state(model, sw.SolverConfig(steps=steps, max_substeps=1))
     p0 = ss.angle_start
@@ -48,11 +49,8 @@ def per_interval(point, steps):
     y0 = (p0,) + (jnp.zeros_like(p0),) * (osc.state_size - 1) + variations_start(p0)
     _, nodes = integrate(with_variations(osc, osc.rates), ss.phase_start, y0, float(np.pi),
                          steps, tableau(), save_nodes=True)
-    sin_n, cos_n = rect._node_phases(ss.phase_start, steps)
-    start = tuple(u[:-1] for u in nodes)
-    end = tuple(u[1:] for u in nodes)
-    works = jax.vmap(lambda s, c, a, b: rect.substep_works(osc, (s, c), a, b, np.pi / steps))
-    positive, net = works(sin_n[:-1], cos_n[:-1], start, end)
+    params, at_nodes = rect._interval_parameters(osc, ss.phase_start, nodes)
+    positive, net = (u[:, 0] for u in rect._interval_works(params, at_nodes, np.pi / steps))
     d = net - jnp.diff(nodes[WORK_MOTOR])
     return float(jnp.sum(positive)), float(jnp.abs(jnp.sum(d))), float(jnp.sum(jnp.abs(d)))
 
