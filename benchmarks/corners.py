@@ -151,7 +151,8 @@ def domain(n):
                 true_over_estimate_median=float(np.median(ratio)),
                 true_over_estimate_max=float(np.max(ratio)),
                 wrong_beyond_5e_8_with_estimate_within_accuracy=int(np.sum(
-                    ok & np.asarray(floor.converged) & (true > 5e-8) & (est <= 2e-8))),
+                    ok & np.asarray(floor.converged) & (true > 5e-8)
+                    & (est <= sw.SolverConfig().accuracy))),
             ),
             reference_own_error=ref_error,
         )

@@ -74,10 +74,10 @@ class PeriodObservables(eqx.Module):
 
     @property
     def quadrature_residual(self):
-        """`sum_i |W_net,i(Hermite) - W_net,i| / W_motor+`: the net motor work of each interval
-        by the rectified work's quadrature against the integrator's, in absolute value (the
-        interpolant's error changes sign over the period, and a signed sum cancels); zero up to
-        the interpolant's error."""
+        """The rectified work's check over `W_motor+`: the net motor work of each interval by
+        the rectified work's quadrature against the integrator's, summed with signs over the
+        intervals where `P > 0` throughout and in absolute value over those that hold a root
+        of `P` (`_rectified._piecewise_works`); zero up to the interpolant's error."""
         return self.quadrature_gap / self.work_motor_positive
 
     @property

@@ -161,9 +161,9 @@ def rectified_motor_work(osc, tau0, nodes):
 
 @jax.custom_jvp
 def rectified_and_net_work(osc, tau0, nodes):
-    """`(integral max(P, 0), sum_i |integral_i P - dW_i|)` over the half period: the rectified
-    work piecewise between the roots of `P`, and its check, in one pass over the same pieces
-    and Gauss nodes. `nodes` holds the angle, the velocity and the integrator's net motor work
+    """`(integral max(P, 0), gap)` over the half period: the rectified work piecewise between
+    the roots of `P`, and its check (`_piecewise_works`), in one pass over the same pieces and
+    Gauss nodes. `nodes` holds the angle, the velocity and the integrator's net motor work
     `W_MOTOR` at the nodes (`dW_i` its increment over interval `i`).
 
     Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
@@ -174,11 +174,10 @@ def rectified_and_net_work(osc, tau0, nodes):
     The second value compares, interval by interval, the NET motor work by this quadrature (the
     quintic Hermite interpolant of the nodes) with the same integral carried by the integrator
     as a state, to the order of the Runge-Kutta method: each difference measures the
-    interpolant's error on that interval, the rectified work's own (`docs/model.md` §5.10), and
-    their absolute values are summed because the interpolant's error changes sign over the
-    period (a signed sum cancels where the rectified work's error, taken only where `P > 0`,
-    does not). A part of `error_estimate`; not differentiated (an estimate: its tangent is
-    zero).
+    interpolant's error on that interval, the rectified work's own (`docs/model.md` §5.10).
+    Only the intervals where `P > 0` somewhere count: summed over all of them, the errors
+    where `P < 0`, which the rectified work does not take, cancel those where it does. A part
+    of `error_estimate`; not differentiated (an estimate: its tangent is zero).
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(osc, tau0, nodes)
@@ -186,13 +185,23 @@ def rectified_and_net_work(osc, tau0, nodes):
 
 
 def _piecewise_works(params, at_nodes, h, integrator_net, factors=_factors):
-    """`(integral max(P, 0), sum_i |integral_i P - integrator_net_i|)` over the intervals `i` of
-    `params`, on the same pieces and Gauss nodes (one evaluation of the power per node for
-    both); `integrator_net` (shape `(steps,)`) the integrator's net work over each interval;
-    `factors` as for `_split_points`."""
+    """`(integral max(P, 0), gap)` over the intervals `i` of `params`, on the same pieces and
+    Gauss nodes (one evaluation of the power per node for both); `integrator_net` (shape
+    `(steps,)`) the integrator's net work over each interval; `factors` as for
+    `_split_points`. With `d_i` the Hermite net work of interval `i` minus the integrator's,
+    `gap = |sum_{P > 0 on i} d_i| + sum_{P changes sign on i} |d_i|`: the rectified work's
+    error where it is the interpolant's (signed: those errors cancel in the rectified work
+    too), and a bound on it on the intervals that hold a root of `P` (where only a part of
+    `d_i` belongs to it). The intervals where `P < 0` throughout do not count."""
     total, net = _interval_works(params, at_nodes, h, factors)
-    gap = jnp.abs(net - jax.lax.stop_gradient(integrator_net)[:, None])
-    return _sum_rows(total), jax.lax.stop_gradient(_sum_rows(gap))
+    d = net - jax.lax.stop_gradient(integrator_net)[:, None]
+    # An interval where P > 0 throughout has `total == net` exactly (the same sums), one where
+    # P < 0 throughout `total == 0`; the rest hold a root of P.
+    positive = total == net
+    mixed = (total > 0) & ~positive
+    gap = (jnp.abs(_sum_rows(jnp.where(positive, d, 0.0)))
+           + _sum_rows(jnp.where(mixed, jnp.abs(d), 0.0)))
+    return _sum_rows(total), jax.lax.stop_gradient(gap)
 
 
 def _interval_works(params, at_nodes, h, factors=_factors):

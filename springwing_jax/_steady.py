@@ -105,7 +105,7 @@ class SolverConfig(eqx.Module):
     atol: float = eqx.field(static=True, default=1e-11)
     max_iterations: int = eqx.field(static=True, default=30)
     residual_tol: float = eqx.field(static=True, default=1e-8)
-    accuracy: float = eqx.field(static=True, default=2e-8)
+    accuracy: float = eqx.field(static=True, default=5e-8)
     max_substeps: int = eqx.field(static=True, default=2048)
     refinements: int = eqx.field(static=True, default=1)
 

@@ -61,7 +61,7 @@ FAST = [
     "tests/test_corners.py::test_transient_substeps_meet_the_rule",
     "tests/test_accuracy.py::test_gathered_refinement_equals_the_batch[series]",
     "tests/test_accuracy.py::"
-    "test_error_estimate_bounds_the_efficiency_error_at_a_coarse_resolution",
+    "test_error_estimate_predicts_the_efficiency_error_at_coarse_resolutions[series]",
     *(f"tests/test_accuracy.py::{test}" for kind in ("series", "parallel")
       for test in (f"test_corner_grid_converges[{kind}]",
                    f"test_against_a_fine_fixed_resolution[grid-{kind}]")),
@@ -133,11 +133,9 @@ MUTANTS = [
     ("error estimate without the quadrature residual", "_observables.py",
      "return jnp.maximum(jnp.abs(balance), self.quadrature_residual)",
      "return jnp.abs(balance)"),
-    ("the quadrature check summed with signs (its errors cancel)", "_rectified.py",
-     "gap = jnp.abs(net - jax.lax.stop_gradient(integrator_net)[:, None])\n"
-     "    return _sum_rows(total), jax.lax.stop_gradient(_sum_rows(gap))",
-     "gap = net - jax.lax.stop_gradient(integrator_net)[:, None]\n"
-     "    return _sum_rows(total), jax.lax.stop_gradient(jnp.abs(_sum_rows(gap)))"),
+    ("the quadrature check summed over every interval (where P < 0 too)", "_rectified.py",
+     "    positive = total == net\n",
+     "    positive = total == total\n"),
     ("a point that cannot reach the accuracy reported as converged", "_point.py",
      "status = Status.where(flag, Status.inaccurate, raw.status)",
      "status = raw.status"),

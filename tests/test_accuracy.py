@@ -195,23 +195,26 @@ def test_gradient_at_re_solved_points_against_central_differences():
 
 
 @pytest.mark.slow
-def test_error_estimate_bounds_the_efficiency_error_at_a_coarse_resolution():
-    """At 8 and 16 steps per half period (refinement off), where the efficiency is 5e-10 to 7e-6
-    wrong, the error estimate bounds that error from above and by no more than a factor of 6,
-    at four points near the paper's systems and at N = 16.5, K_hat = 8.9, gamma = 0. There
-    the rectified work's interpolant errs with both signs over the period, so that a signed sum
-    of its per-interval checks cancels (3e-9 against an error of 8e-8 at 16 steps); elsewhere
-    the interpolant dominates too, the energy balance alone being a hundred times smaller."""
+@pytest.mark.parametrize("kind", KINDS)
+def test_error_estimate_predicts_the_efficiency_error_at_coarse_resolutions(kind):
+    """At 8 and 16 steps per half period (refinement off), where the efficiency is 4e-10 to 7e-6
+    wrong, the error estimate is within a factor of 3 of that error either way (measured: 0.61
+    to 2.2 times it), at four points near the paper's systems and at N = 16.5, K_hat = 8.9,
+    gamma = 0. There the rectified work's interpolant errs with both signs over the period:
+    summed over every interval the check cancels (1/25 of the error at 16 steps), and in
+    absolute value it is 5 times the error; summed with signs over the intervals where the
+    motor power is positive, as the engine does, it is the error. Elsewhere the interpolant
+    dominates too, the energy balance alone being a hundred times smaller."""
     n, k, g = (np.array([1.0, 3.6, 10.0, 3.6, 16.5]), np.array([1.2, 1.2, 3.0, 0.5, 8.9]),
                np.array([0.1, 0.0, 0.3, 0.2, 0.0]))
-    model = batched(sw.NondimensionalSeries, weis_fogh=n, reduced_stiffness=k, loss=g)
+    model = batched(KINDS[kind], weis_fogh=n, reduced_stiffness=k, loss=g)
     fine = solve_batch(model, sw.SolverConfig(steps=256, refinements=0))
     for steps in (8, 16):
         coarse = solve_batch(model, sw.SolverConfig(steps=steps, refinements=0))
         error = np.abs(coarse.efficiency - fine.efficiency) / fine.efficiency
         assert np.all(error > 1e-10), (steps, error)  # an error the comparison resolves
-        assert np.all(error <= coarse.error_estimate), (steps, error, coarse.error_estimate)
-        assert np.all(coarse.error_estimate <= 6 * error), (steps, error, coarse.error_estimate)
+        ratio = coarse.error_estimate / error
+        assert np.all((ratio >= 1 / 3) & (ratio <= 3)), (steps, error, ratio)
 
 
 @pytest.mark.slow

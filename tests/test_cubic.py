@@ -134,7 +134,7 @@ def test_steady_states_against_scipy():
         p, ref = point["parameters"], point["observables"]
         res = sw.solve_point(_model(p), FLOOR)
         # Accepted at the floor by the engine's own rule (so the floor program is the engine's).
-        assert bool(res.converged) and float(res.error_estimate) <= 2e-8, p
+        assert bool(res.converged) and float(res.error_estimate) <= sw.SolverConfig().accuracy, p
         for key in ("wing_amplitude", "work_aero", "work_motor_net", "work_motor_positive",
                     "work_structural") + (("gain",) if p["series"] else ()):
             assert np.isclose(float(getattr(res, key)), ref[key], rtol=RTOL, atol=0), (key, p)

@@ -1,22 +1,23 @@
-"""Why does the error estimate miss the rectified work's error at some points?
+"""Why did the error estimate miss the rectified work's error at some points, and what does not?
 
 `python -m benchmarks.studies.estimate_cancellation [--steps 16] [--reference-steps 1024]`
 
 The error estimate's quadrature part (`PeriodObservables.quadrature_residual`, docs/model.md
-§5.10) is the NET motor work by the rectified work's quintic Hermite quadrature minus the
-integrator's, summed over the half period. The interpolant's error on one interval has the sign
-of the solution's sixth derivative there, which changes sign over a period, so the signed sum
-can cancel where the rectified work, which only takes the intervals where the power is
-positive, does not. This study measures, at the floor resolution (`--steps`, no refinement) and
-for a few points (the documented known exception, `N = 16.5, K_hat = 8.9, gamma = 0`, and
-comfortable points of the paper's region):
+§5.10) compares, interval by interval, the NET motor work by the rectified work's quintic
+Hermite quadrature with the integrator's. Until round 19 of benchmarks/README.md it summed the
+differences `d_i` over the whole half period. The interpolant's error on one interval has the
+sign of the solution's sixth derivative there, which changes sign over a period, so that sum
+cancels the errors where the power is negative, which the rectified work does not take,
+against those where it is positive. This study measures, at the floor resolution (`--steps`,
+no refinement) and for a few points (round 15's exception, `N = 16.5, K_hat = 8.9, gamma =
+0`, and comfortable points of the paper's region):
 
 - the rectified motor work's true relative error (against the same engine at
   `--reference-steps`);
-- `|sum_i d_i| / W+`, the signed sum of the per-interval differences `d_i` (Hermite net work of
-  interval `i` minus the integrator's), what the estimate used before round 19 of
-  benchmarks/README.md;
-- `sum_i |d_i| / W+`, the same without the cancellation: the estimate's quadrature part since.
+- `|sum_i d_i| / W+`, the signed sum over every interval (the estimate before round 19);
+- `sum_i |d_i| / W+`, every interval without the cancellation;
+- the engine's since round 19: `|sum_{P > 0 on i} d_i| + sum_{P changes sign on i} |d_i|`,
+  over `W+` (`_rectified._piecewise_works`).
 
 One process, non-dimensional series points, float64. Nothing is timed.
 """
@@ -38,10 +39,10 @@ POINTS = [(16.5, 8.9, 0.0), (3.6, 1.2, 0.0), (1.0, 0.5, 0.3), (30.0, 3.0, 0.0)]
 
 
 def per_interval(point, steps):
-    """`(W+, |sum d_i|, sum |d_i|)` of the half period of `point = (N, K_hat, gamma)` solved
-    at `steps` steps per half period, no refinement. Each interval's works are the engine's
-    own quadrature on it (`_interval_works`, the quintic Hermite interpolant between its
-    nodes)."""
+    """`(W+, |sum d_i|, sum |d_i|, the engine's check)` of the half period of `point = (N,
+    K_hat, gamma)` solved at `steps` steps per half period, no refinement. Each interval's
+    works are the engine's own quadrature on it (`_interval_works`, the quintic Hermite
+    interpolant between its nodes)."""
     model = sw.NondimensionalSeries(*map(jnp.asarray, point))
     ss = steady_state(model, sw.SolverConfig(steps=steps, max_substeps=1))
     p0 = ss.angle_start
@@ -52,7 +53,9 @@ def per_interval(point, steps):
     params, at_nodes = rect._interval_parameters(osc, ss.phase_start, nodes)
     positive, net = (u[:, 0] for u in rect._interval_works(params, at_nodes, np.pi / steps))
     d = net - jnp.diff(nodes[WORK_MOTOR])
-    return float(jnp.sum(positive)), float(jnp.abs(jnp.sum(d))), float(jnp.sum(jnp.abs(d)))
+    _, engine = rect._piecewise_works(params, at_nodes, np.pi / steps, jnp.diff(nodes[WORK_MOTOR]))
+    return (float(jnp.sum(positive)), float(jnp.abs(jnp.sum(d))), float(jnp.sum(jnp.abs(d))),
+            float(engine))
 
 
 def main(argv=None):
@@ -62,12 +65,12 @@ def main(argv=None):
     args = parser.parse_args(argv)
     print(f"floor: {args.steps} steps per half period; reference: {args.reference_steps}")
     print(f"{'N':>6} {'K_hat':>6} {'gamma':>5}  {'W+ error':>9}  {'|sum d|/W+':>10}  "
-          f"{'sum|d|/W+':>9}")
+          f"{'sum|d|/W+':>9}  {'engine/W+':>9}")
     for point in POINTS:
         reference = per_interval(point, args.reference_steps)[0]
-        work, signed, absolute = per_interval(point, args.steps)
+        work, signed, absolute, engine = per_interval(point, args.steps)
         print(f"{point[0]:6.3g} {point[1]:6.3g} {point[2]:5.2g}  {abs(work / reference - 1):9.2e}"
-              f"  {signed / work:10.2e}  {absolute / work:9.2e}")
+              f"  {signed / work:10.2e}  {absolute / work:9.2e}  {engine / work:9.2e}")
 
 
 if __name__ == "__main__":
