@@ -89,7 +89,8 @@ class SolverConfig(eqx.Module):
     - `residual_tol`: a point is flagged as not converged when the periodicity residual
       (max-norm, canonical units) exceeds this.
     - `accuracy`: the largest `error_estimate` a point may have and be `converged`
-      (docs/model.md §5.10).
+      (default 5e-8, the efficiency accuracy claimed over the tested domain; docs/model.md
+      §5.10).
     - `max_substeps`: the finest resolution, as substeps of each of the `steps` (static).
     - `refinements`: re-solves at a finer resolution a point may get (static).
 
