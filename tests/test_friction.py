@@ -83,11 +83,12 @@ def _check_reference(r, rows, moving):
 
 def test_reference_agreement(solved):
     """At the floor resolution (16 steps, no refinement), every sliding point whose error
-    estimate is within the accuracy agrees with the reference. The two 2% below the sticking
-    threshold are not: the wing dwells at its reversals (the net torque there barely exceeds
-    the friction) and 16 steps leave the series one 1.9e-7 and the parallel one 1.9e-8 wrong
-    in efficiency, which their error estimates (1.4e-6 and 6.9e-8) report, so the default
-    configuration refines them (`test_reference_agreement_at_the_default_configuration`)."""
+    estimate is within the accuracy agrees with the reference. Near the sticking threshold
+    (2% below it) the wing dwells at its reversals (the net torque there barely exceeds the
+    friction): 16 steps leave the series point 1.9e-7 wrong in efficiency, which its error
+    estimate (2.4e-7) reports, so the default configuration refines it
+    (`test_reference_agreement_at_the_default_configuration`); the parallel one is 1.9e-8
+    wrong, estimate 2.0e-8, within the accuracy."""
     r, rows = solved
     moving = np.array([p["reference"]["stuck_fraction"] == 0 for p in rows])
     fine = moving & (r.error_estimate <= sw.SolverConfig().accuracy)
