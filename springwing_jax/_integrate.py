@@ -141,10 +141,8 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False, accu
     steps' phase offsets are then computed from it, at the cost of `steps + len(c)` sines and
     cosines per point. The state is a tuple of arrays.
 
-    `save_nodes`: `True` for every state at the nodes, an integer `k` for the first `k`
-    states only, or a tuple of state indices for those only (stacking the nodes is memory
-    traffic: the observables pass needs 3 of its 11). With a tuple the saved nodes are a tuple
-    as long as the largest index plus one, `None` at the states not saved.
+    `save_nodes`: `True` for every state at the nodes, or an integer `k` for the first `k`
+    states only (stacking the nodes is memory traffic: the observables pass needs 2 of its 11).
 
     `steps` may also be a `Refined` resolution (with a Python-number length): every step is then
     `substeps` Runge-Kutta substeps (`_refined_scan`), and the nodes saved are the `steps + 1`
@@ -180,36 +178,24 @@ def integrate(rates, t0, y0, t1_minus_t0, steps, tableau, save_nodes=False, accu
     # carried array in its own loop fusion, every one repeating the Runge-Kutta stage chain, so
     # pairs halve that repetition (see the module docstring for what it buys).
 
-    if isinstance(save_nodes, tuple):
-        # The packed arrays that hold the states asked for, and no other.
-        packed = tuple(sorted({k // 2 for k in save_nodes}))
-    else:
-        saved = n if save_nodes is True else int(save_nodes)
-        packed = tuple(range((saved + 1) // 2))  # those that hold the first `saved` states
+    saved = n if save_nodes is True else int(save_nodes)
+    packed_saved = (saved + 1) // 2  # the packed arrays that hold the first `saved` states
 
     def body(z, x):
         sd, cd = x
         phase = (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
         z_next = _pack(rk_step(rates, phase, stage_rot, _unpack(z, n), h, tableau))
-        return z_next, (tuple(z_next[j] for j in packed) if packed else None)
+        return z_next, (z_next[:packed_saved] if saved else None)
 
     # Reverse mode recomputes each step from its start state instead of storing every stage:
     # on a CPU the stored stages' memory traffic costs more than the flops (a W4 gradient went
     # from 46 to 27 us per point). Forward mode (the shooting Jacobian) is unaffected.
     z1, zs = jax.lax.scan(jax.checkpoint(body), _pack(tuple(y0)), xs)
     y1 = _unpack(z1, n)
-    if not packed:
-        return y1
-    if isinstance(save_nodes, tuple):
-        states = {}
-        for j, u in zip(packed, zs):
-            for k, part in zip((2 * j, 2 * j + 1), _unpack((u,), 2)):
-                if k < n:
-                    states[k] = part
-        return y1, tuple(jnp.concatenate([y0[k][None], states[k]]) if k in save_nodes else None
-                         for k in range(max(save_nodes) + 1))
-    ys = _unpack(zs, saved)
-    return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0[:saved], ys))
+    if saved:
+        ys = _unpack(zs, saved)
+        return y1, tuple(jnp.concatenate([u[None], us]) for u, us in zip(y0[:saved], ys))
+    return y1
 
 
 def _batch_max_impl(m):

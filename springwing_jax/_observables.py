@@ -20,9 +20,10 @@ from ._integrate import Refined, integrate, steps_of
 from ._rectified import rectified_and_net_work, substep_works
 
 # The states whose nodes the observables pass keeps: the angle and velocity, all that the
-# rectified work needs, and the net motor work, its check's. Stacking the other nodes is memory
-# traffic for nothing (W2R in benchmarks/README.md).
-_SAVED_NODES = (ANGLE, VELOCITY, WORK_MOTOR)
+# rectified work and its check need (the check recomputes the integrator's net motor work per
+# interval, `_rectified._integrator_net_work`). Stacking the other nodes is memory traffic for
+# nothing (W2R in benchmarks/README.md), and saving the net motor work's cost W2 12%.
+_SAVED_NODES = VELOCITY + 1
 
 
 class PeriodObservables(eqx.Module):

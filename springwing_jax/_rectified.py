@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._canonical import ANGLE, VELOCITY, WORK_MOTOR
-from ._integrate import _pack, _unpack
+from ._integrate import _pack, _unpack, rk_step
 from ._tracing import anchor, carried_like
 
 # Gauss-Legendre nodes per piece of the rectified work: 4 points change the efficiency by
@@ -163,8 +163,7 @@ def rectified_motor_work(osc, tau0, nodes):
 def rectified_and_net_work(osc, tau0, nodes):
     """`(integral max(P, 0), gap)` over the half period: the rectified work piecewise between
     the roots of `P`, and its check (`_piecewise_works`), in one pass over the same pieces and
-    Gauss nodes. `nodes` holds the angle, the velocity and the integrator's net motor work
-    `W_MOTOR` at the nodes (`dW_i` its increment over interval `i`).
+    Gauss nodes. `nodes` holds the angle and the velocity at the nodes.
 
     Every interval at once, as arrays of shape `(steps, 1)` per point: the drive phase inside an
     interval is a rotation of the node's phase by `_sincos_small`, so the root searches and the
@@ -173,7 +172,8 @@ def rectified_and_net_work(osc, tau0, nodes):
 
     The second value compares, interval by interval, the NET motor work by this quadrature (the
     quintic Hermite interpolant of the nodes) with the same integral carried by the integrator
-    as a state, to the order of the Runge-Kutta method: each difference measures the
+    as a state, to the order of the Runge-Kutta method (`_integrator_net_work`): each
+    difference measures the
     interpolant's error on that interval, the rectified work's own (`docs/model.md` §5.10).
     Only the intervals where `P > 0` somewhere count: summed over all of them, the errors
     where `P < 0`, which the rectified work does not take, cancel those where it does. A part
@@ -181,7 +181,27 @@ def rectified_and_net_work(osc, tau0, nodes):
     """
     h = np.pi / (nodes[ANGLE].shape[0] - 1)
     params, at_nodes = _interval_parameters(osc, tau0, nodes)
-    return _piecewise_works(params, at_nodes, h, jnp.diff(nodes[WORK_MOTOR]))
+    return _piecewise_works(params, at_nodes, h, _integrator_net_work(osc, tau0, nodes))
+
+
+def _integrator_net_work(osc, tau0, nodes):
+    """The integrator's net motor work over each interval between the nodes, shape `(steps,)`:
+    one Runge-Kutta step of the oscillator's rates from every node at once, with the step and
+    tableau of the integration and the node's angle and velocity (the other states at zero:
+    the angle, the velocity and the motor power depend on none of them). Its `W_MOTOR` is the
+    integrator's increment over the interval, up to rounding. Recomputed rather than saved:
+    one more state stacked at the nodes by the integration's scan cost W2 12% of its speed,
+    these steps (over every interval at once, outside the loop) far less."""
+    from ._flow import tableau  # (lazily: it imports diffrax)
+
+    steps = nodes[ANGLE].shape[0] - 1
+    h = np.pi / steps
+    tab = tableau()
+    stage_rot = tuple((float(np.sin(ci * h)), float(np.cos(ci * h))) for ci in np.asarray(tab[2]))
+    sin_n, cos_n = _node_phases(tau0, steps)
+    p, v = nodes[ANGLE][:-1], nodes[VELOCITY][:-1]
+    y = (p, v) + (jnp.zeros_like(p),) * (osc.state_size - 2)
+    return rk_step(osc.rates, (sin_n[:-1], cos_n[:-1]), stage_rot, y, h, tab)[WORK_MOTOR]
 
 
 def _piecewise_works(params, at_nodes, h, integrator_net, factors=_factors):
