@@ -22,7 +22,8 @@ from ._rectified import rectified_and_net_work, substep_works
 # The states whose nodes the observables pass keeps: the angle and velocity, all that the
 # rectified work and its check need (the check recomputes the integrator's net motor work per
 # interval, `_rectified._integrator_net_work`). Stacking the other nodes is memory traffic for
-# nothing (W2R in benchmarks/README.md), and saving the net motor work's cost W2 12%.
+# nothing (W2R in benchmarks/README.md), and saving the net motor work's cost W2 more than
+# recomputing it.
 _SAVED_NODES = VELOCITY + 1
 
 

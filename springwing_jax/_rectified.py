@@ -190,8 +190,9 @@ def _integrator_net_work(osc, tau0, nodes):
     tableau of the integration and the node's angle and velocity (the other states at zero:
     the angle, the velocity and the motor power depend on none of them). Its `W_MOTOR` is the
     integrator's increment over the interval, up to rounding. Recomputed rather than saved:
-    one more state stacked at the nodes by the integration's scan cost W2 12% of its speed,
-    these steps (over every interval at once, outside the loop) far less."""
+    one more state stacked at the nodes by the integration's scan cost W2 more than these
+    steps (over every interval at once, outside the loop), which cost it 8%
+    (`python -m benchmarks.studies.estimate_cost`)."""
     from ._flow import tableau  # (lazily: it imports diffrax)
 
     steps = nodes[ANGLE].shape[0] - 1
