@@ -173,8 +173,8 @@ def rectified_and_net_work(osc, tau0, nodes):
     The second value compares, interval by interval, the NET motor work by this quadrature (the
     quintic Hermite interpolant of the nodes) with the same integral carried by the integrator
     as a state, to the order of the Runge-Kutta method (`_integrator_net_work`): each
-    difference measures the
-    interpolant's error on that interval, the rectified work's own (`docs/model.md` §5.10).
+    difference measures the interpolant's error on that interval, the rectified work's own
+    (`docs/model.md` §5.10).
     Only the intervals where `P > 0` somewhere count: summed over all of them, the errors
     where `P < 0`, which the rectified work does not take, cancel those where it does. A part
     of `error_estimate`; not differentiated (an estimate: its tangent is zero).

@@ -92,7 +92,7 @@ def test_reference_agreement(solved):
     r, rows = solved
     moving = np.array([p["reference"]["stuck_fraction"] == 0 for p in rows])
     fine = moving & (r.error_estimate <= sw.SolverConfig().accuracy)
-    assert fine.sum() >= 3 and np.all(r.converged[moving])
+    assert fine.sum() >= 4 and np.all(r.converged[moving])
     _check_reference(r, rows, fine)
     coarse = moving & ~fine
     assert np.all([rows[i]["inputs"]["frequency"] < 0.35 for i in np.flatnonzero(coarse)])
@@ -149,10 +149,10 @@ def test_zero_friction_is_the_absent_term_to_the_last_bit():
     Its results are bitwise those of the model without the term, at a few points of both
     dimensional kinds, except the rectified motor work (and so the efficiency), which XLA sums
     differently in the larger fused program: within 2 ulp (measured: 1 ulp at one point of
-    eight), and the error estimate. The estimate sums, interval by interval, the absolute
+    eight), and the error estimate. The estimate's check sums, interval by interval, the
     differences of two net works that agree to about 1e-9 of the rectified work `W+`, so the
     programs' roundings of those works reach it whole: within 1e-15 of `W+` (absolute, the
-    estimate being relative to `W+`; measured 3e-17). The program WITHOUT the term is the
+    estimate being relative to `W+`). The program WITHOUT the term is the
     old one, operation for operation (`test_absent_term_traces_no_friction`)."""
     f = np.array([0.6, 0.93, 1.5, 3.0])
     common = dict(inertia=np.full(4, 11.5e-3), stiffness=np.full(4, 0.416),
